@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from silolib.geometry import Mesh
-from silolib.geometry.cylinder import (conical_silo, disc, free_fall_speed, hertz_impact_overlap, holed_tube,
-                                       hopper_height, inlet_column_height, parse_band_edges,
+from silolib.geometry.cylinder import (clip_to_sector, conical_silo, disc, free_fall_speed,
+                                       hertz_impact_overlap, holed_tube, hopper_height, in_sector,
+                                       inlet_column_height, mirror_planes, parse_band_edges,
                                        place_clumps_in_column, point_in_silo, silo_radius_at, silo_volume_below,
                                        tube_hole_chord)
 from silolib.params import params_for_level
-from silolib.params.soybean_silo import INLET_FILL_FRACTION
+from silolib.params.soybean_silo import INLET_FILL_FRACTION, INLET_FILL_FRACTION_SECTOR
 from silolib.particles import bounding_radius, random_rotations, soybean_clump
 
 D, H, DO, ANGLE = 0.24, 0.52, 0.07, 45.0
@@ -280,7 +281,7 @@ def test_tube_bore_passes_few_clumps(clump_s3):
     assert np.all(np.hypot(mem[..., 0], mem[..., 1]) + r <= 0.0246 + 1e-12)
     with pytest.raises(ValueError, match="radius"):
         place_clumps_in_column(5, 0.01, 0.58, 0.647, tpl.relative_positions, r, np.random.default_rng(5))
-    p = params_for_level("soybean_silo", "quick", {"tube": True, "pour_into_tube": True,
+    p = params_for_level("soybean_silo", "quick", {"tube": True, "pour_into_tube": True, "sector_deg": 360,
                                                    "pour_mass_rate_kg_s": 1.0})
     assert p.pour_inlet_radius_used_m() < p.tube_diameter_m / 2
     assert 0.8 < p.pour_capacity_kg_s() < 1.3
@@ -298,3 +299,62 @@ def test_hertz_impact_overlap_against_integration():
         x += u * dt
     assert hertz_impact_overlap(v, m, R, E) == pytest.approx(x, rel=1e-3)
     assert hertz_impact_overlap(0.0, m, R, E) == 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# symmetry sectors: a quarter or a half of the silo between mirror planes
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("sector", [90.0, 180.0])
+def test_sector_clip_keeps_the_share_of_every_group(silo, sector):
+    tube = holed_tube(0.05, 0.04, H, hole_size=0.025, hole_rows=5, hole_columns=4, first_row_z=0.1,
+                      row_spacing=0.08)
+    share = sector / 360.0
+    for mesh in (silo + disc(0.5 * DO, 0.0, "outlet_lid", n_segments=N), tube):
+        part = clip_to_sector(mesh, sector)
+        for g in mesh.groups:
+            assert part.area(g) == pytest.approx(share * mesh.area(g), rel=1e-9), g
+        # every kept face lies in the sector, none is cut
+        c = part.centroids()
+        th = np.degrees(np.arctan2(c[:, 1], c[:, 0])) % 360.0
+        assert np.all(th <= sector + 1e-9)
+        assert np.all(in_sector(part.vertices[np.unique(part.faces)], sector, margin=-1e-12))
+    # the band structure survives: band k of the sector is band k of the silo, clipped
+    part = clip_to_sector(silo, sector)
+    assert set(part.groups) == set(silo.groups)
+    assert clip_to_sector(silo, 360.0) is silo
+
+
+def test_mirror_planes_bound_the_sector():
+    for sector in (90.0, 180.0):
+        m = mirror_planes(sector, 0.13, -0.05, 0.6)
+        assert m.area() == pytest.approx(2 * 0.13 * 0.65)
+        n, c = m.normals(), m.centroids()
+        # normals point into the sector: a point just inside, seen from each face, is in front
+        inside = np.array([[0.05, 0.05, 0.2]]) if sector == 90.0 else np.array([[-0.05, 0.05, 0.2]])
+        assert np.all(np.einsum("ij,ij->i", inside - c, n) > 0)
+        assert in_sector(inside, sector).all()
+    assert len(mirror_planes(360.0, 0.13, 0.0, 1.0).faces) == 0
+    pts = np.array([[0.01, 0.01, 0.0], [-0.01, 0.01, 0.0], [0.01, -0.01, 0.0], [0.01, 0.004, 0.0]])
+    assert in_sector(pts, 90.0).tolist() == [True, False, False, True]
+    assert in_sector(pts, 90.0, margin=0.005).tolist() == [True, False, False, False]
+    assert in_sector(pts, 180.0).tolist() == [True, True, False, True]
+    assert in_sector(pts, 360.0).all()
+    with pytest.raises(ValueError, match="sector_deg"):
+        in_sector(pts, 45.0)
+    with pytest.raises(ValueError, match="sector_deg"):
+        clip_to_sector(Mesh.empty(), 120.0)
+
+
+def test_inlet_placement_in_a_quarter_column(clump_s3):
+    tpl, r = clump_s3, float(clump_s3.radii[0])
+    R_in, z0, z1, gap = 0.065, 0.58, 0.647, 0.05 * r
+    c, _, mem = place_clumps_in_column(300, R_in, z0, z1, tpl.relative_positions, r,
+                                       np.random.default_rng(3), gap=gap, sector_deg=90.0)
+    assert 0 < len(c) < 300
+    # every member sphere in the quarter column, gap clear of both mirror planes
+    assert np.all(mem[..., 0] >= r + gap - 1e-12) and np.all(mem[..., 1] >= r + gap - 1e-12)
+    assert np.all(np.hypot(mem[..., 0], mem[..., 1]) + r <= R_in + 1e-12)
+    assert member_distances(mem).min() >= 2 * r + gap - 1e-12
+    # a saturated quarter column still reaches the solid fraction the parameter check assumes
+    phi = len(c) * tpl.volume_m3 / (0.25 * math.pi * R_in ** 2 * (z1 - z0))
+    assert INLET_FILL_FRACTION_SECTOR <= phi < 0.4

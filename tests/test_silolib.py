@@ -18,6 +18,31 @@ def test_defaults_valid_and_state_id_stable():
     assert PeaSiloParams(seed=2).state_id != a.state_id
 
 
+def test_parameter_added_later_keeps_old_state_ids():
+    """A parameter declared with hashed_at_default=False is left out of state_id at its
+    default (the runs stored before it existed keep their id) and enters it otherwise."""
+    from dataclasses import dataclass
+
+    from silolib.params.base import ScenarioParams, param
+
+    @dataclass(frozen=True)
+    class Old(ScenarioParams):
+        scenario = "toy"
+        a: float = param(1.0, "m", "a length", gt=0)
+
+    @dataclass(frozen=True)
+    class New(ScenarioParams):
+        scenario = "toy"
+        a: float = param(1.0, "m", "a length", gt=0)
+        b: float = param(360.0, "deg", "added later", choices=(90.0, 360.0), hashed_at_default=False)
+
+    assert New().state_id == Old().state_id
+    assert New(a=2.0).state_id == Old(a=2.0).state_id
+    assert New(b=90.0).state_id != Old().state_id
+    with pytest.raises(ValueError, match="b: must be one of"):
+        New(b=45.0)
+
+
 def test_state_id_ignores_run_settings():
     _, levels = scenario_params("pea_silo")
     for level in ("smoke", "quick", "full"):

@@ -7,6 +7,11 @@ All lengths in metres, angles in degrees.  Circles are regular polygons of
 ``n_segments`` sides (so areas and volumes are those of the polygonal prism/frustum;
 the tests compare them with the exact circle formulas at the chord error).
 
+Symmetry sectors: a silo whose geometry and loading are axisymmetric can be simulated
+in a sector 0 ≤ θ ≤ S (S = 90° or 180°) between two mirror planes through the axis
+(:func:`clip_to_sector`, :func:`mirror_planes`, :func:`in_sector`); every mesh here has
+vertices at θ = 0 and at multiples of 15°, so clipping cuts no face.
+
 Normals (right-hand rule) point into the granular domain: inwards (towards the axis)
 on the silo wall, +z on the outlet lid, −z on the top lid.  The tube is a thin wall
 with grains on both sides; its normals point outwards (into the annulus between tube
@@ -258,6 +263,68 @@ def tube_hole_chord(diameter: float, hole_size: float) -> float:
     return 2 * r * math.sin(0.5 * hole_size / r)
 
 
+SECTORS_DEG = (90.0, 180.0, 360.0)
+
+
+def _check_sector(sector_deg):
+    if sector_deg not in SECTORS_DEG:
+        raise ValueError(f"sector_deg: must be one of {list(SECTORS_DEG)}, got {sector_deg!r}")
+
+
+def _sector_normals(sector_deg: float):
+    """Unit normals (2, 3) of the two mirror half-planes θ = 0 and θ = S, pointing into
+    the sector (S ≤ 180°: the sector is where both n · p ≥ 0)."""
+    s = math.radians(sector_deg)
+    return np.array([[0.0, 1.0, 0.0], [math.sin(s), -math.cos(s), 0.0]])
+
+
+def in_sector(points, sector_deg: float, margin: float = 0.0) -> np.ndarray:
+    """Mask of points (N, 3) [m] inside the sector 0 ≤ θ ≤ ``sector_deg`` at distance ≥
+    ``margin`` [m] from both mirror planes (all points for 360°)."""
+    _check_sector(sector_deg)
+    p = np.asarray(points, float).reshape(-1, 3)
+    if sector_deg == 360.0:
+        return np.ones(len(p), bool)
+    n = _sector_normals(sector_deg)
+    return np.all(p @ n.T >= margin, axis=1)
+
+
+def clip_to_sector(mesh: Mesh, sector_deg: float) -> Mesh:
+    """The faces of ``mesh`` whose centroid lies in the sector 0 ≤ θ ≤ ``sector_deg``
+    (faces centred on the axis, as a disc's fan, by their own angle); the mesh itself
+    for 360°.  Meant for the axisymmetric meshes of this module, whose vertex rings
+    include θ = 0 and θ = ``sector_deg``."""
+    _check_sector(sector_deg)
+    if sector_deg == 360.0:
+        return mesh
+    c = mesh.centroids()
+    th = np.degrees(np.arctan2(c[:, 1], c[:, 0])) % 360.0
+    return mesh.faces_where(th <= sector_deg + 1e-9)
+
+
+def mirror_planes(sector_deg: float, radius: float, z_lo: float, z_hi: float,
+                  group: str = "mirror") -> Mesh:
+    """The two mirror half-planes θ = 0 and θ = ``sector_deg`` of a sector, each a
+    rectangle from the axis out to ``radius`` [m] between ``z_lo`` and ``z_hi`` [m],
+    normals into the sector.  Empty for 360°."""
+    _check_sector(sector_deg)
+    if sector_deg == 360.0:
+        return Mesh.empty()
+    _check_positive(radius=radius)
+    if not z_hi > z_lo:
+        raise ValueError(f"z_hi: {z_hi} m must exceed z_lo {z_lo} m")
+    out = Mesh.empty()
+    for th, nrm in zip((0.0, math.radians(sector_deg)), _sector_normals(sector_deg)):
+        e = np.array([math.cos(th), math.sin(th), 0.0]) * radius
+        v = np.array([[0, 0, z_lo], [e[0], e[1], z_lo], [e[0], e[1], z_hi], [0, 0, z_hi]], float)
+        f = np.array([[0, 1, 2], [0, 2, 3]])
+        m = Mesh(v, f, {group: [0, 1]})
+        if np.dot(m.normals()[0], nrm) < 0:
+            m = m.flipped()
+        out = out + m
+    return out
+
+
 def point_in_silo(points, diameter: float, height: float, outlet_diameter: float,
                   hopper_angle_deg: float, margin: float = 0.0) -> np.ndarray:
     """Mask of points (N, 3) [m] inside the silo at distance ≥ ``margin`` [m] from its
@@ -297,7 +364,7 @@ def inlet_column_height(speed: float, period: float, clump_size: float, gravity:
 
 def place_clumps_in_column(n: int, radius: float, z_lo: float, z_hi: float, member_offsets,
                            member_radius: float, rng: np.random.Generator, *, obstacles=None,
-                           gap: float = 0.0, attempts_per_clump: int = 40):
+                           gap: float = 0.0, attempts_per_clump: int = 40, sector_deg: float = 360.0):
     """Random sequential placement of up to ``n`` rigid clumps in the vertical column
     r ≤ ``radius``, ``z_lo`` ≤ z ≤ ``z_hi`` [m] on the axis (a pour inlet).
 
@@ -308,7 +375,8 @@ def place_clumps_in_column(n: int, radius: float, z_lo: float, z_hi: float, memb
     clumps accepted before and of every ``obstacles`` sphere ((M, 4): x, y, z, r — e.g.
     the grains of the previous batch still in the column).  Gives up after
     ``attempts_per_clump`` · n candidates, so it returns fewer than ``n`` clumps when the
-    column is full.
+    column is full.  With ``sector_deg`` < 360 the column is its sector 0 ≤ θ ≤ S and
+    every member sphere is also ``gap`` clear of the two mirror planes.
 
     Returns ``(centres (m, 3), rotations (m, 3, 3), members (m, k, 3))``, m ≤ n, with
     members = centre + R · offset.
@@ -337,13 +405,16 @@ def place_clumps_in_column(n: int, radius: float, z_lo: float, z_hi: float, memb
     # all candidates at once: centre uniform in the column, uniformly random rotation
     r_c = max(radius - member_radius, 0.0)     # centres beyond this cannot hold a member inside
     rr = r_c * np.sqrt(rng.random(n_try))
-    th = 2 * np.pi * rng.random(n_try)
+    _check_sector(sector_deg)
+    th = 2 * np.pi * rng.random(n_try) if sector_deg == 360.0 else math.radians(sector_deg) * rng.random(n_try)
     cz = z_lo + member_radius + (z_hi - z_lo - 2 * member_radius) * rng.random(n_try)
     cen = np.c_[rr * np.cos(th), rr * np.sin(th), cz]
     rot = random_rotations(n_try, rng)
     mem = cen[:, None, :] + np.einsum("nij,kj->nki", rot, off)           # (n_try, k, 3)
     ok = np.all(np.hypot(mem[..., 0], mem[..., 1]) + member_radius <= radius, axis=1) & \
         np.all(mem[..., 2] - member_radius >= z_lo, axis=1) & np.all(mem[..., 2] + member_radius <= z_hi, axis=1)
+    if sector_deg != 360.0:
+        ok &= in_sector(mem.reshape(-1, 3), sector_deg, member_radius + gap).reshape(n_try, k).all(axis=1)
     for j in np.nonzero(ok)[0] if len(obs) else []:
         d = np.linalg.norm(mem[j][:, None, :] - obs[None, :, :3], axis=2)
         ok[j] = not np.any(d < member_radius + obs[None, :, 3] + gap)

@@ -57,6 +57,17 @@ class Mesh:
         groups = {k: remap[g[np.isin(g, idx)]] for k, g in self.groups.items()}
         return Mesh(self.vertices, self.faces[idx], {k: g for k, g in groups.items() if len(g)})
 
+    def faces_where(self, keep) -> "Mesh":
+        """Mesh made of the faces where the boolean mask ``keep`` (F,) is true (groups
+        renumbered, empty groups kept empty)."""
+        keep = np.asarray(keep, bool).reshape(-1)
+        if len(keep) != len(self.faces):
+            raise ValueError(f"keep: {len(keep)} entries for {len(self.faces)} faces")
+        remap = -np.ones(len(self.faces), int)
+        remap[keep] = np.arange(int(keep.sum()))
+        groups = {k: remap[g[keep[g]]] for k, g in self.groups.items()}
+        return Mesh(self.vertices, self.faces[keep], groups)
+
     # ---- measures ----------------------------------------------------------------
     def triangles(self) -> np.ndarray:
         """(F, 3, 3) array of the triangles' corner coordinates [m]."""

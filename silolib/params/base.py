@@ -20,13 +20,18 @@ LEVELS = ("smoke", "quick", "full")
 
 
 def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
-          choices=None):
+          choices=None, hashed_at_default=True):
     """A dataclass field with a unit, a description and an admissible range.
 
-    ``gt``/``ge``/``lt``/``le`` bound numeric fields; ``choices`` restricts str fields.
+    ``gt``/``ge``/``lt``/``le`` bound numeric fields; ``choices`` restricts the values.
+    ``hashed_at_default=False`` is for a parameter added after runs were stored whose
+    default reproduces the earlier physics exactly: at its default it is left out of
+    ``state_id``, so those runs keep their identity (a run file without the key reads
+    as the default); any other value enters the hash as usual.
     """
     return field(default=default, metadata=dict(unit=unit, doc=doc, gt=gt, ge=ge,
-                                                 lt=lt, le=le, choices=choices))
+                                                 lt=lt, le=le, choices=choices,
+                                                 hashed_at_default=hashed_at_default))
 
 
 def _coerce(name: str, kind: type, value: Any):
@@ -139,7 +144,11 @@ class ScenarioParams:
     @property
     def state_id(self) -> str:
         """Stable 16-hex-digit hash of the scenario name and the physics parameters."""
-        payload = json.dumps({"scenario": self.scenario, **self.as_dict()},
+        values = self.as_dict()
+        for f in fields(self):
+            if not f.metadata.get("hashed_at_default", True) and values[f.name] == f.default:
+                del values[f.name]
+        payload = json.dumps({"scenario": self.scenario, **values},
                              sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
