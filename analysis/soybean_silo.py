@@ -281,9 +281,13 @@ def mfi_heights(params: dict, n_rows: int = 7):
 
 
 def analyse_run(rec) -> dict:
-    """Headline numbers and the curves of one run record."""
+    """Headline numbers and the curves of one run record.  A run of a symmetry sector
+    (``sector_deg`` < 360) reports masses and flow rates for the whole silo (its own
+    divided by sector_deg / 360); times, pressures and the MFI are its own."""
     p = rec.params
     a = rec.attrs
+    sector_deg = float(p.get("sector_deg", 360.0))   # run files made before the sector existed: whole silo
+    whole = 360.0 / sector_deg
     phases = {ph["name"]: ph for ph in json.loads(a["phases"])} if isinstance(a["phases"], str) else \
         {ph["name"]: ph for ph in a["phases"]}
     t_open = float(a["outlet_open_time_s"])
@@ -310,8 +314,9 @@ def analyse_run(rec) -> dict:
     return dict(
         tube=bool(p["tube"]), level=rec.settings.get("level"), state_id=rec.state_id,
         coarse_grain_factor=p["coarse_grain_factor"], n_clumps=int(a["n_clumps"]),
+        sector_deg=sector_deg,
         discharge_time_s=dt_.time_s, discharge_time_extrapolated=dt_.extrapolated,
-        discharge_fraction=dt_.fraction, flow_rate_kg_per_s=dt_.flow_rate_kg_per_s,
+        discharge_fraction=dt_.fraction, flow_rate_kg_per_s=whole * dt_.flow_rate_kg_per_s,
         clump_equivalent_diameter_m=d_eq, discharge_time_beverloo_seed_grains_s=T_s1,
         overpressure_coefficient=op.gamma, gamma_per_band=op.gamma_per_band.tolist(),
         band_of_max_static=op.band_of_max_static, band_of_max_gamma=op.band_of_max_gamma,
@@ -319,7 +324,7 @@ def analyse_run(rec) -> dict:
         dynamic_max_pressure_Pa=p_nd.tolist(),
         band_centres_m=(0.5 * (edges[:-1] + edges[1:])).tolist(),
         mfi_mean=mfi_mean, flow_regime=flow_regime(mfi_mean) if math.isfinite(mfi_mean) else "undetermined",
-        bed_mass_kg=float(a["bed_mass_kg"]), discharged_mass_kg=float(mm[-1]),
+        bed_mass_kg=whole * float(a["bed_mass_kg"]), discharged_mass_kg=whole * float(mm[-1]),
         recorded_discharge_s=float(t[-1] - t_open), blocked=bool(a["blocked"]),
         discharged_clumps=int(len(rec.fields["exit_time"].data)),
         longest_outflow_pause_s=longest_outflow_pause(rec.fields["exit_time"].data, t_open, float(t[-1])),
@@ -334,7 +339,7 @@ def analyse_run(rec) -> dict:
         cpu_time_s=float(a["cpu_time_s"]), particle_steps=int(a["particle_steps"]),
         particle_steps_per_s=float(a["particle_steps_per_s"]), n_steps=int(a["n_steps"]),
         timestep_s=float(a["timestep_s"]),
-        _curves=dict(t=t - t_open, P=P, td=tt, md=mm, ts=ts - t_open, mfi=mfi, mfi_h=mfi_h, heights=heights,
+        _curves=dict(t=t - t_open, P=P, td=tt, md=whole * mm, ts=ts - t_open, mfi=mfi, mfi_h=mfi_h, heights=heights,
                      slice_offset=f["slice_offset"].data, slice_pos=f["slice_pos"].data,
                      slice_vel=f["slice_vel"].data,
                      slice_layer=np.floor(f["initial_positions"].data[f["slice_index"].data, 2]

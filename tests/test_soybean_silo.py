@@ -120,6 +120,10 @@ def test_defaults_are_table1():
     ({"pour_mass_rate_kg_s": 50.0}, "pour_mass_rate_kg_s"),
     ({"tube": True, "pour_mass_rate_kg_s": 3.0}, "pour_mass_rate_kg_s"),   # tubular: the bore takes ~1 kg/s
     ({"pour_drop_height_m": -0.1}, "pour_drop_height_m"),
+    ({"sector_deg": 45.0}, "sector_deg"),
+    ({"sector_deg": 90.0, "tube": True, "pour_into_tube": False, "tube_hole_columns": 2},
+     "tube_hole_columns"),                                                        # not mirror-symmetric
+    ({"sector_deg": 90.0, "grain_mass_kg": 0.01}, "grain_mass_kg"),               # 57 clumps, 14 in the quarter
 ])
 def test_bad_parameters_name_the_field(row, field):
     with pytest.raises(ValueError, match=field):
@@ -129,6 +133,21 @@ def test_bad_parameters_name_the_field(row, field):
 def test_misspelt_parameter_is_refused():
     with pytest.raises(ValueError, match="did you mean 'tube'"):
         params_for_level("soybean_silo", "quick", {"tub": "True"})
+
+
+def test_sector_parameter_keeps_stored_runs_identity():
+    """sector_deg was added after the whole-silo quick runs were stored (results of
+    2026-12-13): at its default (360) it is left out of state_id, so those runs keep their
+    ids; any other sector is another state."""
+    whole = params_for_level("soybean_silo", "quick", {"tube": False, "sector_deg": 360})
+    assert whole.state_id == "f285f86e7539ea3c"
+    assert params_for_level("soybean_silo", "quick", {"tube": True, "sector_deg": 360}).state_id == "ec1c9ab09e5f6723"
+    quarter = params_for_level("soybean_silo", "quick", {"tube": False})
+    assert quarter.sector_deg == 90.0 and quarter.state_id != whole.state_id
+    assert quarter.sector_fraction == 0.25
+    assert quarter.estimated_simulated_grain_count() == pytest.approx(0.25 * quarter.estimated_grain_count(), abs=1)
+    # the whole-silo pour rate, into a quarter of the inlet column: the same capacity per area
+    assert quarter.pour_mass_rate_kg_s <= quarter.pour_capacity_kg_s() < whole.pour_capacity_kg_s()
 
 
 def test_levels_and_tables():
@@ -293,3 +312,32 @@ def test_smoke_run_and_analyze(tmp_path):
     for f in s["figures"]:
         assert os.path.exists(os.path.join(str(tmp_path), f))
     assert json.load(open(tmp_path / "soybean_silo" / "summary.json"))["cases"][0]["tube"] is True
+
+
+def test_quarter_sector_smoke_run_stays_in_its_sector(tmp_path):
+    """A quarter of the silo between mirror planes: the clumps stay in the sector, the
+    pressure bands are a quarter of the wall, the analysis reports whole-silo masses."""
+    cmd = ["/usr/bin/python3", os.path.join(REPO, "yade_scripts", "yade_noserver"),
+           "-n", "-x", os.path.join(REPO, "yade_scripts", "soybean_silo.py"), "--level", "smoke",
+           "--out", str(tmp_path), "--set", "sector_deg=90", "--set", "grain_mass_kg=3.2"]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=110)
+    assert r.returncode == 0, r.stderr[-2000:]
+    from analysis import io
+    (path,) = (tmp_path / "soybean_silo" / "runs").glob("*.h5")
+    rec = io.read_run(str(path), scenario="soybean_silo")
+    a = rec.attrs
+    assert a["sector_deg"] == 90.0 and a["grain_balance"]["ok"]
+    x = rec.fields["initial_positions"].data
+    assert np.all(x[:, 0] > 0) and np.all(x[:, 1] > 0)          # the clumps' centres are in the quadrant
+    # 3.2 kg in the whole silo: 0.8 kg (168 clumps at s = 3) in the quarter
+    assert a["bed_mass_kg"] == pytest.approx(0.8, rel=0.03)
+    # band areas: a quarter of the 48-gon's (cylinder band 160-240 mm: perimeter x height)
+    R = 0.12
+    perimeter_48 = 48 * 2 * R * math.sin(math.pi / 48)
+    assert rec.fields["band_area"].data[3] == pytest.approx(0.25 * perimeter_48 * 0.08, rel=1e-9)
+    c = A.analyse_run(rec)
+    assert c["sector_deg"] == 90.0
+    assert c["bed_mass_kg"] == pytest.approx(4 * a["bed_mass_kg"], rel=1e-12)
+    assert c["discharged_mass_kg"] == pytest.approx(4 * float(np.sum(rec.fields["exit_mass"].data)), rel=1e-9)
+    # the pour rate is reported for the whole silo
+    assert 0.5 * rec.params["pour_mass_rate_kg_s"] < a["pour_rate_achieved_kg_s"] <= 1.05 * rec.params["pour_mass_rate_kg_s"]

@@ -22,14 +22,14 @@ from yade.wrapper import FrictMat, GlobalStiffnessTimeStepper, MatchMaker, Newto
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
-from silolib.geometry.cylinder import (conical_silo, hertz_impact_overlap, holed_tube,  # noqa: E402
-                                       inlet_column_height, place_clumps_in_column, point_in_silo)
+from silolib.geometry.cylinder import (clip_to_sector, conical_silo, hertz_impact_overlap,  # noqa: E402
+                                       holed_tube, in_sector, inlet_column_height, mirror_planes,
+                                       place_clumps_in_column, point_in_silo)
 from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
 from yade_scripts.common.engines import Outflow, add_mesh, engine_list  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 
 GRAVITY = 9.81               # [m/s^2]
-GSTS_SAFETY = 0.5            # GlobalStiffnessTimeStepper safety coefficient
 GSTS_INTERVAL = 10           # steps between two time-step updates
 LATTICE_GAP = 1.03           # lattice spacing / largest clump dimension
 SETTLED_KE_PER_GRAIN = 2e-7  # [J] mean kinetic energy per clump below which the bed is settled
@@ -58,6 +58,7 @@ def heap_lattice(p, n, spacing, rng):
     zz, yy, xx = np.meshgrid(ax_z, ax_r, ax_r, indexing="ij")
     pts = np.c_[xx.ravel(), yy.ravel(), zz.ravel()]
     ok = point_in_silo(pts, d, zmax, p.outlet_diameter_m, p.hopper_angle_deg, margin=0.5 * spacing)
+    ok &= in_sector(pts, p.sector_deg, margin=0.5 * spacing)
     rho = np.hypot(pts[:, 0], pts[:, 1])
     if p.tube:
         near_tube = (np.abs(rho - 0.5 * p.tube_diameter_m) < 0.5 * spacing) & \
@@ -100,7 +101,8 @@ def main():
     a, b, c = p.clump_dims_m
     tpl = particles.soybean_clump(a, b, c)
     m_clump = tpl.mass(p.density_kg_m3)
-    n_clumps = int(round(p.grain_mass_kg / m_clump))
+    # a symmetry sector holds its share of the grains (and of the pour rate)
+    n_clumps = int(round(p.sector_fraction * p.grain_mass_kg / m_clump))
     r_member = float(tpl.radii[0])
 
     # ---- materials (Table 1); wall as stiff as the grain (YADE averages G, see docs) ----
@@ -110,6 +112,10 @@ def main():
                                             frictionAngle=math.atan(p.friction_grain), label="grain"))
     wall_mat = O.materials.append(FrictMat(young=E_wall, poisson=p.poisson, density=1000.0,
                                            frictionAngle=math.atan(p.friction_wall), label="wall"))
+    sector = p.sector_deg < 360.0
+    if sector:   # mirror planes: frictionless, as stiff as the grain, grain-grain restitution
+        mirror_mat = O.materials.append(FrictMat(young=E, poisson=p.poisson, density=1000.0,
+                                                 frictionAngle=0.0, label="mirror"))
 
     # ---- geometry -----------------------------------------------------------------------
     spacing = LATTICE_GAP * p.clump_size_m
@@ -139,7 +145,12 @@ def main():
                                      hole_size=p.tube_hole_size_m, hole_rows=0, hole_columns=0,
                                      first_row_z=p.silo_height_m, row_spacing=p.tube_row_spacing_m,
                                      n_segments=24, group="feed_pipe")
+    mesh = clip_to_sector(mesh, p.sector_deg)
     faces = add_mesh(mesh, wall_mat)
+    R_box = 0.5 * p.silo_diameter_m + spacing
+    if sector:
+        faces["mirror"] = add_mesh(mirror_planes(p.sector_deg, R_box, -2.0 * p.clump_size_m - spacing,
+                                                 fill_top + spacing), mirror_mat)["all"]
     normals = mesh.normals()
     areas = mesh.face_areas()
     n_bands = len(edges) - 1
@@ -184,16 +195,18 @@ def main():
 
     # ---- engines and time step ------------------------------------------------------------
     kr, kn_ref = rolling_stiffness(p, r_member)
-    en = MatchMaker(matches=[(grain_mat, grain_mat, p.restitution_grain),
-                             (grain_mat, wall_mat, p.restitution_wall)])
-    es = MatchMaker(matches=[(grain_mat, grain_mat, p.restitution_grain),
-                             (grain_mat, wall_mat, p.restitution_wall)])
+    pairs = [(grain_mat, grain_mat, p.restitution_grain), (grain_mat, wall_mat, p.restitution_wall)]
+    if sector:
+        pairs.append((grain_mat, mirror_mat, p.restitution_grain))
+    en = MatchMaker(matches=pairs)
+    es = MatchMaker(matches=list(pairs))
     mindlin = dict(en=en, es=es, krot=kr, ktwist=0.0, eta=p.rolling_friction,
                    includeMoment=p.rolling_friction > 0)
     # pouring starts with no sphere in the scene: YADE would then set a relative verletDist
-    # to 0 for good, so it is given in metres (the same 0.1 member radius)
+    # to 0 for good, so it is given in metres (the same fraction of the member radius)
+    vd = p.verlet_distance_over_radius
     O.engines = engine_list("hertz_mindlin", gravity=(0, 0, -GRAVITY), hook_period=50,
-                            mindlin=mindlin, verlet_dist=0.1 * r_member if pouring else -0.1)
+                            mindlin=mindlin, verlet_dist=vd * r_member if pouring else -vd)
     dt_rayleigh = materials.rayleigh_timestep(r_member, p.density_kg_m3, p.shear_modulus_Pa, p.poisson)
     # Hertz stiffness grows with overlap and two overlapping-member clumps touch through
     # several member pairs at once, so impacts during the fill need a smaller step than
@@ -203,11 +216,10 @@ def main():
     O.dt = dt_max
     k_newton = [i for i, e in enumerate(O.engines) if isinstance(e, NewtonIntegrator)][0]
     O.engines = O.engines[:k_newton] + [GlobalStiffnessTimeStepper(
-        timestepSafetyCoefficient=GSTS_SAFETY, timeStepUpdateInterval=GSTS_INTERVAL, maxDt=dt_max,
+        timestepSafetyCoefficient=p.timestep_safety, timeStepUpdateInterval=GSTS_INTERVAL, maxDt=dt_max,
         defaultDt=dt_max, label="timestepper")] + O.engines[k_newton:]
     ctx.outflow = outflow = Outflow(grains, z_exit=-2.0 * p.clump_size_m)
     total_mass = n_clumps * yade_mass
-    R_box = 0.5 * p.silo_diameter_m + spacing
     # the soft grains (G = 1 MPa) overlap much on impact: the guard's bound sits above the
     # undamped Hertz overlap of a clump falling from the inlet onto a resting one (pouring)
     max_overlap = 0.3
@@ -218,7 +230,8 @@ def main():
         max_overlap = max(max_overlap, OVERLAP_GUARD_MARGIN * delta / r_member)
     ctx.guard = BlowUpGuard(max_kinetic_energy_J=2 * total_mass * GRAVITY * (fill_top + 0.1),
                             max_overlap_ratio=max_overlap,
-                            box=((-R_box, -R_box, -1.0), (R_box, R_box, fill_top + spacing)),
+                            box=((-spacing if p.sector_deg <= 90 else -R_box, -spacing if sector else -R_box, -1.0),
+                                 (R_box, R_box, fill_top + spacing)),
                             allowed_below_z=0.0, grain_ids=grains)
 
     # ---- recorder ---------------------------------------------------------------------------
@@ -240,7 +253,9 @@ def main():
     snaps = dict(t=[], offset=[0], pos=[], vel=[], ids=[], next=0.0)
 
     def snapshot():
-        """Positions and velocities of the clumps in the central slice |y| < slice_half."""
+        """Positions and velocities of the clumps in the central slice |y| < slice_half (in a
+        sector, 0 <= y < slice_half: the half of the slice next to the mirror plane y = 0,
+        whose mirror image is the other half)."""
         if O.time + 1e-12 < snaps["next"]:
             return float(len(snaps["t"]))
         snaps["next"] = O.time + run["snapshot_period_s"]
@@ -272,8 +287,8 @@ def main():
                 return
             if pour["t0"] is None:
                 pour["t0"] = O.time
-            due = int(math.floor(p.pour_mass_rate_kg_s * (O.time - pour["t0"] + p.pour_batch_period_s)
-                                 / m_clump + 1e-9))
+            due = int(math.floor(p.sector_fraction * p.pour_mass_rate_kg_s
+                                 * (O.time - pour["t0"] + p.pour_batch_period_s) / m_clump + 1e-9))
             due = min(due, n_clumps) - pour["n"]
             if due <= 0:
                 return
@@ -288,7 +303,8 @@ def main():
                     obs.append((x[0], x[1], x[2], r_member))
             _, _, mem = place_clumps_in_column(due, r_inlet, z_inlet, z_inlet + column_h,
                                                tpl.relative_positions, r_member, rng,
-                                               obstacles=np.array(obs).reshape(-1, 4), gap=pour_gap)
+                                               obstacles=np.array(obs).reshape(-1, 4), gap=pour_gap,
+                                               sector_deg=p.sector_deg)
             pour["batches"] += 1
             if len(mem) < due:
                 pour["short_batches"] += 1
@@ -404,8 +420,10 @@ def main():
         layer_thickness_m=LAYER_THICKNESS_M, young_Pa=E, wall_young_Pa=E_wall,
         load_average_start=list(load_start), load_average_end=list(os.getloadavg()),
         fill_mode=p.fill_mode, fill_complete=fill_complete, max_overlap_ratio_bound=max_overlap,
+        sector_deg=p.sector_deg, sector_fraction=p.sector_fraction,
         **(dict(poured_mass_kg=pour["mass"], pour_start_s=pour["t0"], pour_last_batch_s=pour["t_last"],
-                pour_rate_achieved_kg_s=pour["mass"] / (pour["t_last"] - pour["t0"] + p.pour_batch_period_s),
+                pour_rate_achieved_kg_s=pour["mass"] / p.sector_fraction   # whole-silo equivalent
+                / (pour["t_last"] - pour["t0"] + p.pour_batch_period_s),
                 pour_batches=pour["batches"], pour_short_batches=pour["short_batches"],
                 pour_inlet_radius_used_m=r_inlet, pour_inlet_z_m=z_inlet, pour_column_height_m=column_h,
                 pour_speed_m_s=v_pour, tubular_filling=bool(p.tubular_filling)) if pouring else {})))

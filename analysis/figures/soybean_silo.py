@@ -166,7 +166,9 @@ def flow_pattern_figure(cases, fig_dir, n_frames: int = 5):
                 if j:
                     ax.set_yticks([])
         fig.colorbar(sc, ax=axes[1, :].tolist(), label="speed [m/s]", shrink=0.8)
-        fig.suptitle(("with tube" if c["tube"] else "without tube") + ": layers (top), speed (bottom)", fontsize=9)
+        sector = float(c.get("sector_deg", 360.0))
+        fig.suptitle(("with tube" if c["tube"] else "without tube") + ": layers (top), speed (bottom)"
+                     + ("" if sector == 360.0 else f" ({sector:g}° sector: the x ≥ 0 half of the slice)"), fontsize=9)
         out.append(save_png(fig, os.path.join(fig_dir, f"flow_pattern_{_name(c['tube'])}.png")))
     return out
 

@@ -13,6 +13,13 @@ the top, grains leaving it through square side holes): outer diameter 50 mm, bot
 end 40 mm above the outlet plane, 4 columns × 5 rows of 25 mm square holes, rows at
 100, 180, …, 420 mm.  These are fields below, so they can be varied.
 
+Symmetry sector: ``sector_deg`` = 90 (or 180) simulates one quarter (half) of the
+axisymmetric silo between two frictionless planes through the axis (mirror planes:
+no shear traction, no flow across them), with the same fraction of the grains and of
+the pour rate; ``grain_mass_kg`` and ``pour_mass_rate_kg_s`` stay those of the whole
+silo, and masses and flow rates are reported for the whole silo.  The error this
+costs against the whole silo is measured in docs/soybean_silo.md.
+
 Coarse-graining: ``coarse_grain_factor`` s scales the clump (all lengths × s) at fixed
 material, so the grain count falls as s⁻³ at fixed total mass; see docs/soybean_silo.md
 for the error this costs.
@@ -27,6 +34,8 @@ from .base import ScenarioParams, param
 SOLID_FRACTION_ESTIMATE = 0.60   # settled packing of near-spherical clumps (fit check only)
 INLET_FILL_FRACTION = 0.20       # solid fraction the random placement reaches in a refilled inlet column
                                  # (tests/test_geometry_cylinder.py measures 0.2-0.25 at s = 1 and 3)
+INLET_FILL_FRACTION_SECTOR = 0.18   # the same in a sector's column, which keeps its clumps off the
+                                    # mirror planes (measured 0.196 at s = 3, 0.247 at s = 2.5)
 POUR_GAP_FRACTION = 0.05         # clearance between placed member spheres / member radius
 CLUMP_VOLUME_OVER_BOX = 0.5318   # union volume / (a b c) of the 4-sphere soybean clump (MC, 6.8x7.0x5.8 mm)
 DEFAULT_BAND_EDGES_MM = "20,60,100,160,240,320,400"   # 6 bands, centres 40, 80, 130, 200, 280, 360 mm
@@ -43,6 +52,9 @@ class SoybeanSiloParams(ScenarioParams):
     hopper_angle_deg: float = param(45.0, "deg", "cone wall angle from the horizontal", gt=0, lt=90)
     pressure_band_edges_mm: str = param(DEFAULT_BAND_EDGES_MM, "mm",
                                         "edges of the wall-pressure height bands (comma-separated, from the outlet plane)")
+    sector_deg: float = param(360.0, "deg", "simulated sector of the axisymmetric silo: 360 (whole), 180 "
+                              "or 90 between frictionless mirror planes through the axis",
+                              choices=(90.0, 180.0, 360.0), hashed_at_default=False)
     # --- decompression tube (our choice; the seed gives no dimensions) -------------------
     tube: bool = param(False, "", "central decompression tube present")
     tube_diameter_m: float = param(0.05, "m", "tube diameter (thin wall)", gt=0)
@@ -57,7 +69,8 @@ class SoybeanSiloParams(ScenarioParams):
     grain_width_m: float = param(7.0e-3, "m", "clump width b", gt=0)
     grain_thickness_m: float = param(5.8e-3, "m", "clump thickness c (= member sphere diameter)", gt=0)
     coarse_grain_factor: float = param(1.0, "1", "clump size multiplier s (grain count ~ s^-3)", ge=1.0, le=5.0)
-    grain_mass_kg: float = param(13.7, "kg", "total mass of grains filled in", gt=0)
+    grain_mass_kg: float = param(13.7, "kg", "total mass of grains filled in (whole silo; a sector holds "
+                                 "its share)", gt=0)
     density_kg_m3: float = param(1200.0, "kg/m^3", "particle density", gt=0)
     poisson: float = param(0.25, "1", "Poisson's ratio", gt=-1, lt=0.5)
     shear_modulus_Pa: float = param(1.04e6, "Pa", "shear modulus G", gt=0)
@@ -84,7 +97,12 @@ class SoybeanSiloParams(ScenarioParams):
                                        "refilled every period)", gt=0, le=0.2)
     repose_angle_deg: float = param(25.0, "deg", "lattice fill: heap angle shaped on top of the lattice", ge=0, lt=60)
     # --- numerics -------------------------------------------------------------------------
-    timestep_fraction: float = param(0.25, "1", "time step / Rayleigh step of the member sphere", gt=0, le=1)
+    timestep_fraction: float = param(0.25, "1", "largest time step / Rayleigh step of the member sphere", gt=0, le=1)
+    timestep_safety: float = param(0.5, "1", "time step / critical step sqrt(m/k) of the actual contact stiffnesses "
+                                   "(YADE GlobalStiffnessTimeStepper, below the timestep_fraction cap)", gt=0, le=1,
+                                   hashed_at_default=False)
+    verlet_distance_over_radius: float = param(0.1, "1", "collider's Verlet distance (bounding-box margin) / member "
+                                               "radius", gt=0, le=1, hashed_at_default=False)
     seed: int = param(1, "", "random seed of positions and orientations", ge=0)
 
     # ---- derived ---------------------------------------------------------------------------
@@ -106,8 +124,18 @@ class SoybeanSiloParams(ScenarioParams):
         a, b, c = self.clump_dims_m
         return CLUMP_VOLUME_OVER_BOX * a * b * c
 
+    @property
+    def sector_fraction(self) -> float:
+        """Share of the whole silo that is simulated: sector_deg / 360."""
+        return self.sector_deg / 360.0
+
     def estimated_grain_count(self) -> int:
+        """Clumps in the whole silo."""
         return int(round(self.grain_mass_kg / (self.density_kg_m3 * self.clump_volume_estimate_m3())))
+
+    def estimated_simulated_grain_count(self) -> int:
+        """Clumps in the simulated sector."""
+        return int(round(self.sector_fraction * self.estimated_grain_count()))
 
     def silo_volume_m3(self) -> float:
         r0, r1, hh = 0.5 * self.outlet_diameter_m, 0.5 * self.silo_diameter_m, self.hopper_height_m
@@ -131,9 +159,11 @@ class SoybeanSiloParams(ScenarioParams):
 
     def pour_capacity_kg_s(self) -> float:
         """Mass rate [kg/s] the inlet column can take: INLET_FILL_FRACTION · ρ · π r² ·
-        (v0 + g T / 2), the column refilled every pour_batch_period_s T."""
+        (v0 + g T / 2), the column refilled every pour_batch_period_s T (whole-silo
+        equivalent: a sector's column takes its share, at INLET_FILL_FRACTION_SECTOR)."""
         r = self.pour_inlet_radius_used_m()
-        return INLET_FILL_FRACTION * self.density_kg_m3 * math.pi * r * r * \
+        phi = INLET_FILL_FRACTION if self.sector_deg == 360.0 else INLET_FILL_FRACTION_SECTOR
+        return phi * self.density_kg_m3 * math.pi * r * r * \
             (self.pour_speed_m_s + 0.5 * 9.81 * self.pour_batch_period_s)
 
     def band_edges_m(self):
@@ -166,8 +196,9 @@ class SoybeanSiloParams(ScenarioParams):
             raise ValueError(f"grain_mass_kg: {self.grain_mass_kg} kg needs ≈{bulk * 1e3:.1f} L at solid "
                              f"fraction {SOLID_FRACTION_ESTIMATE}; the silo holds "
                              f"{self.silo_volume_m3() * 1e3:.1f} L")
-        if self.estimated_grain_count() < 20:
-            raise ValueError(f"grain_mass_kg: only {self.estimated_grain_count()} clumps; need >= 20")
+        if self.estimated_simulated_grain_count() < 20:
+            raise ValueError(f"grain_mass_kg: only {self.estimated_simulated_grain_count()} clumps in the "
+                             f"simulated {self.sector_deg:g} deg; need >= 20")
         if self.fill_mode == "pour":
             if self.pour_inlet_radius_m < 0.5 * d or self.pour_inlet_radius_m > 0.5 * self.silo_diameter_m - 0.5 * d:
                 raise ValueError(f"pour_inlet_radius_m: {self.pour_inlet_radius_m} m must lie between half a clump "
@@ -182,6 +213,11 @@ class SoybeanSiloParams(ScenarioParams):
                                  f"{self.pour_speed_m_s:.3g} m/s) takes, ≈{cap:.3g} kg/s; raise "
                                  f"pour_drop_height_m or the inlet radius")
         if self.tube:
+            n_mirror = int(round(360.0 / self.sector_deg))
+            if self.sector_deg < 360 and self.tube_hole_columns % n_mirror:
+                raise ValueError(f"tube_hole_columns: {self.tube_hole_columns} hole columns are not symmetric "
+                                 f"about the mirror planes of a {self.sector_deg:g} deg sector (need a "
+                                 f"multiple of {n_mirror})")
             rt = 0.5 * self.tube_diameter_m
             if self.tube_diameter_m >= self.silo_diameter_m - 2 * d:
                 raise ValueError(f"tube_diameter_m: {self.tube_diameter_m} m leaves no room for grains "
@@ -225,6 +261,8 @@ LEVELS = {
                            max_discharge_time_s=0.4, snapshot_period_s=0.1, record_period_s=0.005)),
     # full silo and mass, clumps x2.5 (≈5 k clumps), poured; discharge cut after its start-up.
     # Not x3: at x3 the 70 mm outlet (3.4 clump diameters) clogs within 0.1 s (docs/soybean_silo.md)
+    # The whole silo: a half or quarter sector between mirror planes is 2-4x cheaper but its
+    # outlet clogs at s = 2.5 and 2.0 (sweep table, docs/soybean_silo.md).
     "quick": dict(params=dict(QUICK_POUR, coarse_grain_factor=2.5),
                   run=dict(settle_time_s=0.3, lattice_settle_time_s=0.6, static_time_s=0.1,
                            max_discharge_time_s=0.6, snapshot_period_s=0.05, record_period_s=0.005)),
