@@ -1,6 +1,9 @@
 """One throughput measurement (run by benchmarks/dem_throughput.py inside YADE).
 
-argv: LAW N_SPHERES N_STEPS OUT_JSON.  Builds a dense settled packing of N spheres in
+argv: LAW N_PARTICLES N_STEPS OUT_JSON.  LAW is a contact law of the engine factory, or
+``hertz_mindlin_clumps``: soybean_silo's grains (4-sphere soybean clumps at the seed's
+size, Hertz-Mindlin with its rolling moment), N_PARTICLES clumps.  Builds a dense
+settled packing of N particles in
 a closed slot silo (refused if a grain left the box while settling), then times
 N_STEPS four times, interleaved, on that packing: (a) the bare engine list (no
 PyRunner, no recorder), (b) the package's engine list with the run loop's tick
@@ -29,6 +32,8 @@ from yade_scripts.common.runner import BlowUpGuard, RunContext, engine_times  # 
 
 
 TIMESTEP_FRACTION = 0.2   # time step / critical step (Rayleigh for Hertz, sqrt(m/kn) for linear)
+CLUMP_DISCRETIZATION = 15   # as soybean_silo: grid cells per clump size for YADE's union mass and inertia
+SOY_MINDLIN = dict(krot=0.0, ktwist=0.0, eta=0.01, includeMoment=True)   # rolling-moment cap as soybean_silo
 WIDTH_M, DEPTH_M = 0.12, 0.06   # the slot silo's inner width and depth [m]
 
 
@@ -40,7 +45,12 @@ def build(law, n):
     rho = 1200.0
     m = rho * np.pi / 6 * d ** 3
     kn = 5e4
-    if law == "hertz_mindlin":
+    clumps = law == "hertz_mindlin_clumps"
+    if clumps:      # the seed-size soybean clump: lattice spacing from its largest dimension
+        tpl = particles.soybean_clump(6.8e-3, 7.0e-3, 5.8e-3)
+        d = max(np.ptp(tpl.relative_positions, axis=0) + 2 * tpl.radii[0])
+        m = tpl.mass(rho)
+    if law.startswith("hertz_mindlin"):
         mat = FrictMat(young=materials.young_modulus(1.04e6, 0.25), poisson=0.25, density=rho, frictionAngle=0.5)
         wall = FrictMat(young=materials.young_modulus(1.04e6, 0.25), poisson=0.25, density=rho, frictionAngle=0.3)
     else:
@@ -65,6 +75,16 @@ def build(law, n):
     height = pts[:, 2].max() + 20 * d
     mesh = slot_silo(width, depth, height, 0.03, n_bottom_segments=10)
     faces = add_mesh(mesh, wall)
+    if clumps:
+        rots = particles.random_rotations(n, np.random.default_rng(1))
+        grains = []
+        r_m = float(tpl.radii[0])
+        for c, R in zip(pts, rots):
+            members = [yade.utils.sphere(tuple(map(float, c + R @ x)), r_m, material=mat)
+                       for x in tpl.relative_positions]
+            grains.append(O.bodies.appendClumped(members, discretization=CLUMP_DISCRETIZATION)[0])
+        O.dt = TIMESTEP_FRACTION * materials.rayleigh_timestep(r_m, rho, 1.04e6, 0.25)
+        return faces, grains, m * n, height
     grains = add_spheres(pts, np.full(n, d / 2), mat)
     if law == "hertz_mindlin":
         O.dt = TIMESTEP_FRACTION * materials.rayleigh_timestep(d / 2, rho, 1.04e6, 0.25)
@@ -73,9 +93,15 @@ def build(law, n):
     return faces, grains, m * n, height
 
 
+def factory_law(law):
+    """(engine-factory contact law, its Mindlin options) of a benchmark LAW."""
+    return ("hertz_mindlin", SOY_MINDLIN) if law == "hertz_mindlin_clumps" else (law, None)
+
+
 def bare_engines(law):
+    name, mindlin = factory_law(law)
     return [ForceResetter(), InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()], verletDist=-0.1),
-            interaction_loop(law), NewtonIntegrator(gravity=(0, 0, -9.81), damping=0.0)]
+            interaction_loop(name, mindlin=mindlin), NewtonIntegrator(gravity=(0, 0, -9.81), damping=0.0)]
 
 
 def main():
@@ -118,7 +144,8 @@ def main():
     def run_package():
         ctx = RunContext("pea_silo", argv=["--level", "smoke", "--out", tmp, "--force"])
         ctx.set_particle_count(n)
-        O.engines = engine_list(law, gravity=(0, 0, -9.81), hook_period=50)
+        name, mindlin = factory_law(law)
+        O.engines = engine_list(name, gravity=(0, 0, -9.81), hook_period=50, mindlin=mindlin)
         O.timingEnabled = True
         ctx.outflow = Outflow(grains, z_exit=-0.05)
         ctx.guard = BlowUpGuard(max_kinetic_energy_J=1e3 * mass * 9.81 * height, box=((-1, -1, -1), (1, 1, 10)),

@@ -40,7 +40,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=5000)
     ap.add_argument("--steps", type=int, default=2000)
-    ap.add_argument("--laws", nargs="+", default=["linear", "capillary", "hertz_mindlin"])
+    ap.add_argument("--laws", nargs="+", default=["linear", "capillary", "hertz_mindlin", "hertz_mindlin_clumps"],
+                    help="contact laws of the engine factory, and hertz_mindlin_clumps (soybean clumps: "
+                         "particles are clumps of 4 spheres)")
     ap.add_argument("--no-yade-reference", action="store_true",
                     help="skip YADE's own reference case (yade --quickperformance: 5000 ViscEl spheres)")
     a = ap.parse_args()
@@ -55,7 +57,8 @@ def main():
             with open(out) as f:
                 rows.append(json.load(f))
             os.unlink(out)
-    print(f"# DEM throughput, {a.n} spheres, {a.steps} steps, nproc={os.cpu_count()}")
+    print(f"# DEM throughput, {a.n} particles (spheres; for hertz_mindlin_clumps 4-sphere clumps), "
+          f"{a.steps} steps, nproc={os.cpu_count()}")
     print("# each number: the faster of two interleaved runs (bare, package, bare, package) from one packing")
     print("| law | -j | interactions | bare particle-steps/s | package particle-steps/s | overhead (wall) "
           "| Python hooks / engine time | all four wall s |")
