@@ -136,13 +136,15 @@ def test_misspelt_parameter_is_refused():
 
 
 def test_sector_parameter_keeps_stored_runs_identity():
-    """sector_deg was added after the whole-silo quick runs were stored (results of
-    2026-12-13): at its default (360) it is left out of state_id, so those runs keep their
-    ids; any other sector is another state."""
-    whole = params_for_level("soybean_silo", "quick", {"tube": False, "sector_deg": 360})
+    """sector_deg, timestep_safety and verlet_distance_over_radius were added after the
+    whole-silo quick runs were stored (results of 2026-12-13): at their defaults they are
+    left out of state_id, so those runs keep their ids; any other value is another state."""
+    before = {"sector_deg": 360, "timestep_safety": 0.5, "verlet_distance_over_radius": 0.1}
+    whole = params_for_level("soybean_silo", "quick", dict(before, tube=False))
     assert whole.state_id == "f285f86e7539ea3c"
-    assert params_for_level("soybean_silo", "quick", {"tube": True, "sector_deg": 360}).state_id == "ec1c9ab09e5f6723"
-    quarter = params_for_level("soybean_silo", "quick", {"tube": False})
+    assert params_for_level("soybean_silo", "quick", dict(before, tube=True)).state_id == "ec1c9ab09e5f6723"
+    assert params_for_level("soybean_silo", "quick", {"tube": False}).state_id != whole.state_id   # Verlet 0.3
+    quarter = params_for_level("soybean_silo", "quick", {"tube": False, "sector_deg": 90})
     assert quarter.sector_deg == 90.0 and quarter.state_id != whole.state_id
     assert quarter.sector_fraction == 0.25
     assert quarter.estimated_simulated_grain_count() == pytest.approx(0.25 * quarter.estimated_grain_count(), abs=1)
