@@ -314,14 +314,14 @@ def test_sector_clip_keeps_the_share_of_every_group(silo, sector):
         for g in mesh.groups:
             assert part.area(g) == pytest.approx(share * mesh.area(g), rel=1e-9), g
         # every kept face lies in the sector, none is cut
-        c = part.centroids()
-        th = np.degrees(np.arctan2(c[:, 1], c[:, 0])) % 360.0
-        assert np.all(th <= sector + 1e-9)
         assert np.all(in_sector(part.vertices[np.unique(part.faces)], sector, margin=-1e-12))
-    # the band structure survives: band k of the sector is band k of the silo, clipped
+    # every band keeps faces (its share of the area is checked above)
     part = clip_to_sector(silo, sector)
-    assert set(part.groups) == set(silo.groups)
+    assert all(len(part.groups[g]) for g in silo.groups)
     assert clip_to_sector(silo, 360.0) is silo
+    # a mesh without vertices on the mirror planes (a 10-gon has none at 90 deg) is refused
+    with pytest.raises(ValueError, match="across the mirror planes"):
+        clip_to_sector(conical_silo(D, H, DO, ANGLE, n_segments=10), 90.0)
 
 
 def test_mirror_planes_bound_the_sector():

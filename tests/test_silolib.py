@@ -19,8 +19,9 @@ def test_defaults_valid_and_state_id_stable():
 
 
 def test_parameter_added_later_keeps_old_state_ids():
-    """A parameter declared with hashed_at_default=False is left out of state_id at its
-    default (the runs stored before it existed keep their id) and enters it otherwise."""
+    """A parameter declared with a legacy_value is left out of state_id at that value (the
+    runs stored before it existed keep their id) and enters it otherwise, also when the
+    default is another value."""
     from dataclasses import dataclass
 
     from silolib.params.base import ScenarioParams, param
@@ -34,9 +35,16 @@ def test_parameter_added_later_keeps_old_state_ids():
     class New(ScenarioParams):
         scenario = "toy"
         a: float = param(1.0, "m", "a length", gt=0)
-        b: float = param(360.0, "deg", "added later", choices=(90.0, 360.0), hashed_at_default=False)
+        b: float = param(360.0, "deg", "added later", choices=(90.0, 360.0), legacy_value=360.0)
+
+    @dataclass(frozen=True)
+    class Newer(ScenarioParams):     # the default changed later: the old physics keeps its id
+        scenario = "toy"
+        a: float = param(1.0, "m", "a length", gt=0)
+        b: float = param(90.0, "deg", "added later", choices=(90.0, 360.0), legacy_value=360.0)
 
     assert New().state_id == Old().state_id
+    assert Newer(b=360.0).state_id == Old().state_id and Newer().state_id != Old().state_id
     assert New(a=2.0).state_id == Old(a=2.0).state_id
     assert New(b=90.0).state_id != Old().state_id
     with pytest.raises(ValueError, match="b: must be one of"):

@@ -121,8 +121,8 @@ def test_defaults_are_table1():
     ({"tube": True, "pour_mass_rate_kg_s": 3.0}, "pour_mass_rate_kg_s"),   # tubular: the bore takes ~1 kg/s
     ({"pour_drop_height_m": -0.1}, "pour_drop_height_m"),
     ({"sector_deg": 45.0}, "sector_deg"),
-    ({"sector_deg": 90.0, "tube": True, "pour_into_tube": False, "tube_hole_columns": 2},
-     "tube_hole_columns"),                                                        # not mirror-symmetric
+    ({"sector_deg": 90.0, "tube": True, "pour_into_tube": False, "tube_hole_columns": 3},
+     "tube_hole_columns"),                                        # not symmetric about the plane at 90 deg
     ({"sector_deg": 90.0, "grain_mass_kg": 0.01}, "grain_mass_kg"),               # 57 clumps, 14 in the quarter
 ])
 def test_bad_parameters_name_the_field(row, field):
@@ -133,6 +133,14 @@ def test_bad_parameters_name_the_field(row, field):
 def test_misspelt_parameter_is_refused():
     with pytest.raises(ValueError, match="did you mean 'tube'"):
         params_for_level("soybean_silo", "quick", {"tub": "True"})
+
+
+def test_hole_columns_mirror_symmetry():
+    ok = dict(tube=True, pour_into_tube=False)
+    for n in (2, 4):
+        params_for_level("soybean_silo", "full", dict(ok, sector_deg=90.0, tube_hole_columns=n))
+    for n in (3, 5):     # columns at 2 pi k / n are always symmetric about theta = 0: a half silo takes any n
+        params_for_level("soybean_silo", "full", dict(ok, sector_deg=180.0, tube_hole_columns=n))
 
 
 def test_sector_parameter_keeps_stored_runs_identity():

@@ -168,7 +168,9 @@ def flow_pattern_figure(cases, fig_dir, n_frames: int = 5):
         fig.colorbar(sc, ax=axes[1, :].tolist(), label="speed [m/s]", shrink=0.8)
         sector = float(c.get("sector_deg", 360.0))
         fig.suptitle(("with tube" if c["tube"] else "without tube") + ": layers (top), speed (bottom)"
-                     + ("" if sector == 360.0 else f" ({sector:g}° sector: the x ≥ 0 half of the slice)"), fontsize=9)
+                     + {360.0: "", 180.0: " (half silo: the y ≥ 0 half of the slice, mirrored about y = 0)",
+                        90.0: " (quarter silo: the x ≥ 0 side of the y ≥ 0 half of the slice)"}[sector],
+                     fontsize=9)
         out.append(save_png(fig, os.path.join(fig_dir, f"flow_pattern_{_name(c['tube'])}.png")))
     return out
 

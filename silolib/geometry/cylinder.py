@@ -299,7 +299,12 @@ def clip_to_sector(mesh: Mesh, sector_deg: float) -> Mesh:
         return mesh
     c = mesh.centroids()
     th = np.degrees(np.arctan2(c[:, 1], c[:, 0])) % 360.0
-    return mesh.faces_where(th <= sector_deg + 1e-9)
+    part = mesh.faces_where(th <= sector_deg + 1e-9)
+    used = part.vertices[np.unique(part.faces)] if len(part.faces) else np.zeros((0, 3))
+    if not np.all(in_sector(used, sector_deg, margin=-1e-9)):
+        raise ValueError(f"sector_deg: the mesh has faces across the mirror planes of a {sector_deg:g} deg "
+                         "sector (its rings need vertices at 0 deg and at the sector angle)")
+    return part
 
 
 def mirror_planes(sector_deg: float, radius: float, z_lo: float, z_hi: float,

@@ -20,18 +20,19 @@ LEVELS = ("smoke", "quick", "full")
 
 
 def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
-          choices=None, hashed_at_default=True):
+          choices=None, legacy_value=None):
     """A dataclass field with a unit, a description and an admissible range.
 
     ``gt``/``ge``/``lt``/``le`` bound numeric fields; ``choices`` restricts the values.
-    ``hashed_at_default=False`` is for a parameter added after runs were stored whose
-    default reproduces the earlier physics exactly: at its default it is left out of
-    ``state_id``, so those runs keep their identity (a run file without the key reads
-    as the default); any other value enters the hash as usual.
+    ``legacy_value`` is for a parameter added after runs were stored: the value that
+    reproduces the earlier physics exactly.  At that value the parameter is left out of
+    ``state_id``, so those runs keep their identity; any other value enters the hash as
+    usual.  It is pinned to the old physics, not to the default, so a later change of
+    the default cannot make two different states share an id.
     """
     return field(default=default, metadata=dict(unit=unit, doc=doc, gt=gt, ge=ge,
                                                  lt=lt, le=le, choices=choices,
-                                                 hashed_at_default=hashed_at_default))
+                                                 legacy_value=legacy_value))
 
 
 def _coerce(name: str, kind: type, value: Any):
@@ -146,7 +147,8 @@ class ScenarioParams:
         """Stable 16-hex-digit hash of the scenario name and the physics parameters."""
         values = self.as_dict()
         for f in fields(self):
-            if not f.metadata.get("hashed_at_default", True) and values[f.name] == f.default:
+            legacy = f.metadata.get("legacy_value")
+            if legacy is not None and values[f.name] == legacy:
                 del values[f.name]
         payload = json.dumps({"scenario": self.scenario, **values},
                              sort_keys=True, separators=(",", ":"))

@@ -54,7 +54,7 @@ class SoybeanSiloParams(ScenarioParams):
                                         "edges of the wall-pressure height bands (comma-separated, from the outlet plane)")
     sector_deg: float = param(360.0, "deg", "simulated sector of the axisymmetric silo: 360 (whole), 180 "
                               "or 90 between frictionless mirror planes through the axis",
-                              choices=(90.0, 180.0, 360.0), hashed_at_default=False)
+                              choices=(90.0, 180.0, 360.0), legacy_value=360.0)
     # --- decompression tube (our choice; the seed gives no dimensions) -------------------
     tube: bool = param(False, "", "central decompression tube present")
     tube_diameter_m: float = param(0.05, "m", "tube diameter (thin wall)", gt=0)
@@ -100,9 +100,9 @@ class SoybeanSiloParams(ScenarioParams):
     timestep_fraction: float = param(0.25, "1", "largest time step / Rayleigh step of the member sphere", gt=0, le=1)
     timestep_safety: float = param(0.5, "1", "time step / critical step sqrt(m/k) of the actual contact stiffnesses "
                                    "(YADE GlobalStiffnessTimeStepper, below the timestep_fraction cap)", gt=0, le=1,
-                                   hashed_at_default=False)
+                                   legacy_value=0.5)
     verlet_distance_over_radius: float = param(0.1, "1", "collider's Verlet distance (bounding-box margin) / member "
-                                               "radius", gt=0, le=1, hashed_at_default=False)
+                                               "radius", gt=0, le=1, legacy_value=0.1)
     seed: int = param(1, "", "random seed of positions and orientations", ge=0)
 
     # ---- derived ---------------------------------------------------------------------------
@@ -213,11 +213,11 @@ class SoybeanSiloParams(ScenarioParams):
                                  f"{self.pour_speed_m_s:.3g} m/s) takes, ≈{cap:.3g} kg/s; raise "
                                  f"pour_drop_height_m or the inlet radius")
         if self.tube:
-            n_mirror = int(round(360.0 / self.sector_deg))
-            if self.sector_deg < 360 and self.tube_hole_columns % n_mirror:
+            # columns sit at 2 pi k / n: always symmetric about theta = 0 (and so for a half
+            # silo); about theta = 90 deg only for an even n
+            if self.sector_deg == 90.0 and self.tube_hole_columns % 2:
                 raise ValueError(f"tube_hole_columns: {self.tube_hole_columns} hole columns are not symmetric "
-                                 f"about the mirror planes of a {self.sector_deg:g} deg sector (need a "
-                                 f"multiple of {n_mirror})")
+                                 "about the mirror plane at 90 deg of a quarter sector (need an even number)")
             rt = 0.5 * self.tube_diameter_m
             if self.tube_diameter_m >= self.silo_diameter_m - 2 * d:
                 raise ValueError(f"tube_diameter_m: {self.tube_diameter_m} m leaves no room for grains "
@@ -254,7 +254,8 @@ class SoybeanSiloParams(ScenarioParams):
 # it: at s = 3 the tube's 50 mm bore takes ≈ 1 kg/s (14 s of filling) and its 25 mm holes pass
 # 1.2 clumps (docs/soybean_silo.md).
 # Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.2 % of the engine time)
-# for headline changes of the size of the realisation noise (sweep table, docs/soybean_silo.md).
+# for headline changes of at most 7 %, our only sample of the realisation noise (sweep table,
+# docs/soybean_silo.md).
 QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance_over_radius=0.3)
 LEVELS = {
     # a few hundred coarse clumps in the cone: checks the pipeline, not the physics
@@ -263,7 +264,7 @@ LEVELS = {
                            max_discharge_time_s=0.4, snapshot_period_s=0.1, record_period_s=0.005)),
     # full silo and mass, clumps x2.5 (≈5 k clumps), poured; discharge cut after its start-up.
     # Not x3: at x3 the 70 mm outlet (3.4 clump diameters) clogs within 0.1 s (docs/soybean_silo.md)
-    # The whole silo: a half or quarter sector between mirror planes is 2-4x cheaper but its
+    # The whole silo: a half or quarter sector between mirror planes is 2.6x / 5.8x cheaper but its
     # outlet clogs at s = 2.5 and 2.0 (sweep table, docs/soybean_silo.md).
     "quick": dict(params=dict(QUICK_POUR, coarse_grain_factor=2.5),
                   run=dict(settle_time_s=0.3, lattice_settle_time_s=0.6, static_time_s=0.1,
