@@ -253,7 +253,8 @@ class SoybeanSiloParams(ScenarioParams):
 # slower pour costs ~150 CPU s per simulated second at s = 3), over the tube rather than into
 # it: at s = 3 the tube's 50 mm bore takes ≈ 1 kg/s (14 s of filling) and its 25 mm holes pass
 # 1.2 clumps (docs/soybean_silo.md).
-# Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.2 % of the engine time)
+# Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.1 % of the engine time;
+# the contact loop takes about as much back, no net saving measured)
 # for headline changes of at most 7 %, our only sample of the realisation noise (sweep table,
 # docs/soybean_silo.md).
 QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance_over_radius=0.3)
