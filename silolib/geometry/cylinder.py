@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .mesh import Mesh
+from .mesh import Mesh, quad
 
 
 def _check_positive(**kw):
@@ -320,10 +320,8 @@ def mirror_planes(sector_deg: float, radius: float, z_lo: float, z_hi: float,
         raise ValueError(f"z_hi: {z_hi} m must exceed z_lo {z_lo} m")
     out = Mesh.empty()
     for th, nrm in zip((0.0, math.radians(sector_deg)), _sector_normals(sector_deg)):
-        e = np.array([math.cos(th), math.sin(th), 0.0]) * radius
-        v = np.array([[0, 0, z_lo], [e[0], e[1], z_lo], [e[0], e[1], z_hi], [0, 0, z_hi]], float)
-        f = np.array([[0, 1, 2], [0, 2, 3]])
-        m = Mesh(v, f, {group: [0, 1]})
+        ex, ey = radius * math.cos(th), radius * math.sin(th)
+        m = quad((0, 0, z_lo), (ex, ey, z_lo), (ex, ey, z_hi), (0, 0, z_hi), group)
         if np.dot(m.normals()[0], nrm) < 0:
             m = m.flipped()
         out = out + m

@@ -51,11 +51,10 @@ class Mesh:
 
     def subset(self, names) -> "Mesh":
         """Mesh made of the faces of the named groups (group structure kept)."""
-        idx = np.unique(np.concatenate([self.groups[n] for n in names]))
-        remap = -np.ones(len(self.faces), int)
-        remap[idx] = np.arange(len(idx))
-        groups = {k: remap[g[np.isin(g, idx)]] for k, g in self.groups.items()}
-        return Mesh(self.vertices, self.faces[idx], {k: g for k, g in groups.items() if len(g)})
+        keep = np.zeros(len(self.faces), bool)
+        keep[np.concatenate([self.groups[n] for n in names])] = True
+        part = self.faces_where(keep)
+        return Mesh(part.vertices, part.faces, {k: g for k, g in part.groups.items() if len(g)})
 
     def faces_where(self, keep) -> "Mesh":
         """Mesh made of the faces where the boolean mask ``keep`` (F,) is true (groups

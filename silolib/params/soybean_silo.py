@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from silolib.geometry.cylinder import SECTORS_DEG
+
 from .base import ScenarioParams, param
 
 SOLID_FRACTION_ESTIMATE = 0.60   # settled packing of near-spherical clumps (fit check only)
@@ -54,7 +56,7 @@ class SoybeanSiloParams(ScenarioParams):
                                         "edges of the wall-pressure height bands (comma-separated, from the outlet plane)")
     sector_deg: float = param(360.0, "deg", "simulated sector of the axisymmetric silo: 360 (whole), 180 "
                               "or 90 between frictionless mirror planes through the axis",
-                              choices=(90.0, 180.0, 360.0), legacy_value=360.0)
+                              choices=SECTORS_DEG, legacy_value=360.0)
     # --- decompression tube (our choice; the seed gives no dimensions) -------------------
     tube: bool = param(False, "", "central decompression tube present")
     tube_diameter_m: float = param(0.05, "m", "tube diameter (thin wall)", gt=0)
@@ -253,10 +255,9 @@ class SoybeanSiloParams(ScenarioParams):
 # slower pour costs ~150 CPU s per simulated second at s = 3), over the tube rather than into
 # it: at s = 3 the tube's 50 mm bore takes ≈ 1 kg/s (14 s of filling) and its 25 mm holes pass
 # 1.2 clumps (docs/soybean_silo.md).
-# Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.1 % of the engine time;
-# the contact loop takes about as much back, no net saving measured)
-# for headline changes of at most 7 %, our only sample of the realisation noise (sweep table,
-# docs/soybean_silo.md).
+# Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.1 % of the engine time),
+# but the contact loop takes about as much back (no net saving measured); the headlines move by at
+# most 7 %, our only sample of the realisation noise (sweep table, docs/soybean_silo.md).
 QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance_over_radius=0.3)
 LEVELS = {
     # a few hundred coarse clumps in the cone: checks the pipeline, not the physics
