@@ -157,6 +157,23 @@ def test_driver_refuses_unknown_scenario_and_bad_table_before_running(tmp_path):
     assert drv.returncode != 0 and "unknown scenario" in drv.stderr
 
 
+def test_driver_starts_the_longest_scenarios_first_and_keeps_table_order(tmp_path):
+    """Quick jobs are started soybean, vibrating, 2D, pea (START_ORDER), each scenario's rows
+    in table order, whatever order the scenarios were asked in; no run is started here."""
+    from yade_scripts import driver
+    jobs = driver.plan_jobs(["pea_silo", "silo_bottoms_2d", "vibrating_silo", "soybean_silo"], "quick",
+                            str(tmp_path), force=False)
+    ordered = sorted(jobs, key=driver.start_rank)
+    scen = [j.scenario for j in ordered]
+    assert scen == sorted(scen, key=driver.START_ORDER.index)
+    assert scen[0] == "soybean_silo" and scen[-1] == "pea_silo"
+    for s in set(scen):
+        lines = [j.line for j in ordered if j.scenario == s]
+        assert lines == sorted(lines)
+    assert driver.start_rank(driver.Job("other", "quick", None, 0, jobs[0].params, str(tmp_path))) == \
+        len(driver.START_ORDER)
+
+
 @pytest.fixture(scope="module")
 def reference_smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")

@@ -34,6 +34,11 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAUNCHER = os.path.join(REPO, "yade_scripts", "yade_noserver")
 TABLES = os.path.join(REPO, "yade_scripts", "tables")
 SWEEP_DIR = "sweep"   # OUT/sweep/<scenario>/runs/: the sweep's run files (the runner writes OUT/<scenario>/runs/)
+# Jobs start scenario by scenario in this order: the scenarios' quick runs from the longest to the
+# shortest (measured CPU s per run: soybean ~1 400-1 600, vibrating 85-310, 2D ~220, pea 16-275), so
+# the long runs start first and pea's many short runs fill both cores to the end.  Table order within
+# a scenario; a scenario not listed starts last.
+START_ORDER = ("soybean_silo", "vibrating_silo", "silo_bottoms_2d", "pea_silo")
 
 
 class Job:
@@ -163,8 +168,13 @@ def _last_progress(job):
         return ""
 
 
+def start_rank(job):
+    """Position of ``job``'s scenario in :data:`START_ORDER` (unlisted scenarios last)."""
+    return START_ORDER.index(job.scenario) if job.scenario in START_ORDER else len(START_ORDER)
+
+
 def run_jobs(jobs, n_parallel, force, progress_s=15.0):
-    todo = [j for j in jobs if j.status == "waiting"]
+    todo = sorted((j for j in jobs if j.status == "waiting"), key=start_rank)   # stable: table order kept
     running, failed = [], []
     durations = []
     last = 0.0
