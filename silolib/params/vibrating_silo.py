@@ -173,7 +173,10 @@ LEVELS = {
     "smoke": dict(params=dict(COARSE, n_grains=300, n_pour_increments=2, pour_increment_time_s=0.25,
                               orifice_open_time_s=0.7, max_discharge_time_s=0.6, orifice_diameter_m=0.055),
                   run=dict(record_period_s=0.0047)),
-    "quick": dict(params=dict(COARSE, n_grains=2000, n_pour_increments=5, pour_increment_time_s=0.25,
+    # time step 0.4 (not COARSE's 0.25) √(m_min/kn): 1.57x cheaper, max headline error against the
+    # sweep's reference 4.6 % instead of 3.7 % (vibrating_silo.sweep.table, docs/vibrating_silo.md)
+    "quick": dict(params=dict(COARSE, timestep_fraction=0.4, n_grains=2000, n_pour_increments=5,
+                              pour_increment_time_s=0.25,
                               orifice_open_time_s=2.0, max_discharge_time_s=2.0, orifice_diameter_m=0.055),
                   run=dict(record_period_s=0.0047)),
     "full": dict(params=dict(), run=dict(record_period_s=0.0047)),
