@@ -309,7 +309,7 @@ def test_headlines_left_out_of_the_max(monkeypatch):
     assert speed_error.max_abs_error({"a": 0.5, "b": -0.1}, exclude=("a",)) == pytest.approx(0.1)
 
 
-@pytest.mark.parametrize("scenario", ["pea_silo", "silo_bottoms_2d", "vibrating_silo"])
+@pytest.mark.parametrize("scenario", ["pea_silo", "silo_bottoms_2d", "vibrating_silo", "soybean_silo"])
 def test_stored_measured_sweep_summaries_load_and_redraw(tmp_path, scenario):
     """The measured sweep summaries kept in docs/speed_error/ are what a fresh clone's
     report shows: they must load, be marked with their origin, redraw their figure, and be
