@@ -35,7 +35,7 @@ LAUNCHER = os.path.join(REPO, "yade_scripts", "yade_noserver")
 TABLES = os.path.join(REPO, "yade_scripts", "tables")
 SWEEP_DIR = "sweep"   # OUT/sweep/<scenario>/runs/: the sweep's run files (the runner writes OUT/<scenario>/runs/)
 # Jobs start scenario by scenario in this order: the scenarios' quick runs from the longest to the
-# shortest (measured CPU s per run: soybean ~1 400-1 600, vibrating 85-310, 2D ~220, pea 16-275), so
+# shortest (measured CPU s per run: soybean ~1 900-2 150, vibrating 85-310, 2D ~220, pea 16-275), so
 # the long runs start first and pea's many short runs fill both cores to the end.  Table order within
 # a scenario; a scenario not listed starts last.
 START_ORDER = ("soybean_silo", "vibrating_silo", "silo_bottoms_2d", "pea_silo")
