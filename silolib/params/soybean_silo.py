@@ -257,7 +257,8 @@ class SoybeanSiloParams(ScenarioParams):
 # 1.2 clumps (docs/soybean_silo.md).
 # Verlet distance 0.3 member radius: halves the collider's time (12.7 % -> 7.1 % of the engine time),
 # but the contact loop takes about as much back (no net saving measured); the headlines move by at
-# most 7 %, our only sample of the realisation noise (sweep table, docs/soybean_silo.md).
+# most 7 %, about the noise of the contact order alone; two seeds differ by up to 44 % (the MFI)
+# (sweep table, docs/soybean_silo.md).
 QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance_over_radius=0.3)
 LEVELS = {
     # a few hundred coarse clumps in the cone: checks the pipeline, not the physics
