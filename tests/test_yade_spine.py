@@ -174,6 +174,20 @@ def test_driver_starts_the_longest_scenarios_first_and_keeps_table_order(tmp_pat
         len(driver.START_ORDER)
 
 
+def test_driver_eta_per_scenario_and_untimed_runs_named():
+    """The overall ETA uses each scenario's own finished runs; a scenario without one is
+    named, not guessed (known answer on fake jobs)."""
+    from types import SimpleNamespace as NS
+    from yade_scripts import driver
+    assert driver.eta_text([], [], {}, 2, 0.0) == "ETA: after the first run finishes"
+    todo = [NS(scenario="pea_silo"), NS(scenario="pea_silo"), NS(scenario="vibrating_silo")]
+    running = [NS(scenario="soybean_silo", t_start=100.0)]
+    text = driver.eta_text(todo, running, {"pea_silo": [10.0, 30.0], "soybean_silo": [500.0]}, 2, now=300.0)
+    # (2 x 20 s of pea + 300 s left of the running soybean run) / 2 cores = 170 s
+    assert text.startswith("ETA ~170 s + 1 vibrating_silo run(s) not yet timed")
+    assert "pea_silo 20 s" in text and "soybean_silo 500 s" in text
+
+
 @pytest.fixture(scope="module")
 def reference_smoke(tmp_path_factory):
     out = tmp_path_factory.mktemp("reference")

@@ -173,10 +173,32 @@ def start_rank(job):
     return START_ORDER.index(job.scenario) if job.scenario in START_ORDER else len(START_ORDER)
 
 
+def eta_text(todo, running, durations, n_parallel, now):
+    """Overall ETA [s] from the measured wall time of the finished runs, scenario by scenario:
+    a waiting or running job is estimated by the mean duration of its own scenario's finished
+    runs (the scenarios' runs differ by 10-100x); jobs of a scenario with no finished run yet
+    are counted and named, not guessed.  ``durations``: {scenario: [wall s, ...]}."""
+    if not any(durations.values()):
+        return "ETA: after the first run finishes"
+    left, unknown = 0.0, {}
+    for j in list(todo) + list(running):
+        d = durations.get(j.scenario)
+        if not d:
+            unknown[j.scenario] = unknown.get(j.scenario, 0) + 1
+            continue
+        mean = sum(d) / len(d)
+        left += mean if j in todo else max(mean - (now - j.t_start), 0.0)
+    text = f"ETA ~{left / max(n_parallel, 1):.0f} s"
+    if unknown:
+        text += " + " + ", ".join(f"{n} {s} run(s) not yet timed" for s, n in sorted(unknown.items()))
+    means = ", ".join(f"{s} {sum(d) / len(d):.0f} s" for s, d in sorted(durations.items()) if d)
+    return f"{text} (mean wall per finished run: {means})"
+
+
 def run_jobs(jobs, n_parallel, force, progress_s=15.0):
     todo = sorted((j for j in jobs if j.status == "waiting"), key=start_rank)   # stable: table order kept
     running, failed = [], []
-    durations = []
+    durations = {}
     last = 0.0
     while todo or running:
         while todo and len(running) < n_parallel:
@@ -192,7 +214,7 @@ def run_jobs(jobs, n_parallel, force, progress_s=15.0):
             running.remove(j)
             if rc == 0 and io.is_complete(j.path, j.scenario):
                 j.status = "done"
-                durations.append(j.t_end - j.t_start)
+                durations.setdefault(j.scenario, []).append(j.t_end - j.t_start)
             else:
                 j.status = f"FAILED (exit {rc})"
                 failed.append(j)
@@ -202,12 +224,7 @@ def run_jobs(jobs, n_parallel, force, progress_s=15.0):
         if now - last >= progress_s or not (todo or running):
             last = now
             n_done = sum(1 for j in jobs if j.status.startswith("done"))
-            if durations:
-                mean = sum(durations) / len(durations)
-                eta = (len(todo) * mean + sum(max(mean - (now - j.t_start), 0) for j in running)) / max(n_parallel, 1)
-                eta_s = f"ETA ~{eta:.0f} s (mean {mean:.0f} s per finished run)"
-            else:
-                eta_s = "ETA: after the first run finishes"
+            eta_s = eta_text(todo, running, durations, n_parallel, now)
             print(f"[run_all] done {n_done}/{len(jobs)}, running {len(running)}, waiting {len(todo)}, "
                   f"failed {len(failed)}; {eta_s}", flush=True)
             for j in running:
