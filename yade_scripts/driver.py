@@ -178,20 +178,19 @@ def eta_text(todo, running, durations, n_parallel, now):
     a waiting or running job is estimated by the mean duration of its own scenario's finished
     runs (the scenarios' runs differ by 10-100x); jobs of a scenario with no finished run yet
     are counted and named, not guessed.  ``durations``: {scenario: [wall s, ...]}."""
-    if not any(durations.values()):
+    mean = {s: sum(d) / len(d) for s, d in durations.items() if d}
+    if not mean:
         return "ETA: after the first run finishes"
-    left, unknown = 0.0, {}
+    unknown = {}
     for j in list(todo) + list(running):
-        d = durations.get(j.scenario)
-        if not d:
+        if j.scenario not in mean:
             unknown[j.scenario] = unknown.get(j.scenario, 0) + 1
-            continue
-        mean = sum(d) / len(d)
-        left += mean if j in todo else max(mean - (now - j.t_start), 0.0)
+    left = sum(mean[j.scenario] for j in todo if j.scenario in mean) + \
+        sum(max(mean[j.scenario] - (now - j.t_start), 0.0) for j in running if j.scenario in mean)
     text = f"ETA ~{left / max(n_parallel, 1):.0f} s"
     if unknown:
         text += " + " + ", ".join(f"{n} {s} run(s) not yet timed" for s, n in sorted(unknown.items()))
-    means = ", ".join(f"{s} {sum(d) / len(d):.0f} s" for s, d in sorted(durations.items()) if d)
+    means = ", ".join(f"{s} {m:.0f} s" for s, m in sorted(mean.items()))
     return f"{text} (mean wall per finished run: {means})"
 
 
