@@ -157,13 +157,26 @@ def test_driver_refuses_unknown_scenario_and_bad_table_before_running(tmp_path):
     assert drv.returncode != 0 and "unknown scenario" in drv.stderr
 
 
-def test_driver_starts_the_longest_scenarios_first_and_keeps_table_order(tmp_path):
+def test_driver_starts_the_longest_scenarios_first_and_keeps_table_order(tmp_path, monkeypatch):
     """Quick jobs are started soybean, vibrating, 2D, pea (START_ORDER), each scenario's rows
-    in table order, whatever order the scenarios were asked in; no run is started here."""
+    in table order, whatever order the scenarios were asked in; run_jobs is driven with fake
+    processes (no YADE run is started here)."""
+    from types import SimpleNamespace as NS
     from yade_scripts import driver
     jobs = driver.plan_jobs(["pea_silo", "silo_bottoms_2d", "vibrating_silo", "soybean_silo"], "quick",
                             str(tmp_path), force=False)
-    ordered = sorted(jobs, key=driver.start_rank)
+    started = []
+
+    def fake_start(job, force):
+        started.append(job)
+        job.proc, job._logf, job.t_start = NS(poll=lambda: 0), NS(close=lambda: None), 0.0
+
+    monkeypatch.setattr(driver, "start_job", fake_start)
+    monkeypatch.setattr(driver.io, "is_complete", lambda path, scenario: True)
+    monkeypatch.setattr(driver.time, "sleep", lambda s: None)
+    assert driver.run_jobs(jobs, 2, False, progress_s=1e9) == []
+    ordered = started
+    assert len(ordered) == len(jobs)
     scen = [j.scenario for j in ordered]
     assert scen == sorted(scen, key=driver.START_ORDER.index)
     assert scen[0] == "soybean_silo" and scen[-1] == "pea_silo"
