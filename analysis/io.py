@@ -20,6 +20,7 @@ final name is always whole; ``completed`` is set only by that final write.
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import os
 import tempfile
@@ -30,6 +31,84 @@ import h5py
 import numpy as np
 
 SCHEMA_VERSION = 1
+
+# ---- the results layout (written here once) -------------------------------------------
+#
+#   OUT/<scenario>/runs/<state_id>.h5         run files (this module's schema)
+#   OUT/<scenario>/logs/<state_id>.log        each run's YADE log
+#   OUT/<scenario>/summary.json               the scenario's analysis
+#   OUT/<scenario>/figures/                   its figures (CSV + PNG)
+#   OUT/<scenario>/<study>_study.json         a study's summary
+#   OUT/<scenario>/speed_error.json           the speed-against-error summary
+#   OUT/sweep/<scenario>/runs/<state_id>.h5   the sweep's run files (a results root of its own)
+#   OUT/REPORT.md, OUT/REPORT.html            the report
+
+SWEEP_FOLDER = "sweep"
+
+
+def repo_root() -> str:
+    """The checkout this package runs from."""
+    return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def scenario_dir(out_root: str, scenario: str) -> str:
+    return os.path.join(out_root, scenario)
+
+
+def run_dir(out_root: str, scenario: str) -> str:
+    return os.path.join(out_root, scenario, "runs")
+
+
+def run_path(out_root: str, scenario: str, state_id: str) -> str:
+    return os.path.join(run_dir(out_root, scenario), f"{state_id}.h5")
+
+
+def log_path(out_root: str, scenario: str, state_id: str) -> str:
+    return os.path.join(out_root, scenario, "logs", f"{state_id}.log")
+
+
+def summary_path(out_root: str, scenario: str) -> str:
+    return os.path.join(out_root, scenario, "summary.json")
+
+
+def figure_dir(out_root: str, scenario: str) -> str:
+    return os.path.join(out_root, scenario, "figures")
+
+
+def study_path(out_root: str, scenario: str, study: str) -> str:
+    return os.path.join(out_root, scenario, f"{study}_study.json")
+
+
+def speed_error_path(out_root: str, scenario: str) -> str:
+    return os.path.join(out_root, scenario, "speed_error.json")
+
+
+def sweep_dir(out_root: str) -> str:
+    """Results root of the speed-against-error sweeps (its runs: ``run_dir(sweep_dir(OUT), s)``)."""
+    return os.path.join(out_root, SWEEP_FOLDER)
+
+
+def stored_dir(kind: str) -> str:
+    """Folder of the measured summaries kept in the repository: ``docs/<kind>``
+    (``studies``, ``speed_error``)."""
+    return os.path.join(repo_root(), "docs", kind)
+
+
+def run_files(out_root: str, scenario: str) -> list:
+    """Paths of every file with a run-file name of ``scenario`` (complete or not), sorted."""
+    return sorted(glob.glob(os.path.join(run_dir(out_root, scenario), "*.h5")))
+
+
+def completed_runs(out_root: str, scenario: str) -> list:
+    """Every completed run of ``scenario`` under ``out_root`` (sorted by file name);
+    files that are incomplete, truncated, of another scenario or schema are left out."""
+    runs = []
+    for path in run_files(out_root, scenario):
+        try:
+            runs.append(read_run(path, scenario=scenario))
+        except RunFileError:
+            continue
+    return runs
 
 
 class RunFileError(ValueError):

@@ -8,12 +8,12 @@ fraction, contact stiffness, slice depth), one row each, with a ``sweep_role``:
 stored apart from the level runs, in ``<sweep_root>/<scenario>/runs/<state_id>.h5``.
 
 Per row: the CPU time of its run [s] (``cpu_time_s`` of the run file), the headline
-numbers of that one run, computed by the scenario's own analysis functions
-(:data:`HEADLINES`), their relative errors against the reference row's,
+numbers of that one run (the scenario's ``HEADLINES``, from its ``analyze_run``),
+their relative errors against the reference row's,
 
     e_k = (x_k − x_k,ref) / |x_k,ref|,
 
-and the largest |e_k| over the headlines (those in :data:`NOT_IN_MAX` are shown but
+and the largest |e_k| over the headlines (those with ``in_max=False`` are shown but
 not counted).  The Pareto front is the set of rows not
 dominated in (CPU s, max |e|): no other row is at most as expensive *and* at most as
 wrong, and better in one of the two.  A row's error includes the realisation noise
@@ -30,49 +30,9 @@ import os
 
 import numpy as np
 
-from analysis import io
+from analysis import io, scenario as api
 from silolib.params import params_for_level
-from silolib.tables import read_sweep_table
-
-#: headline numbers per scenario: (key, label, unit).  Every key is produced from ONE
-#: run record by :func:`headlines` with the scenario's own analysis functions.
-HEADLINES = {
-    "silo_bottoms_2d": [
-        ("mean_flow_rate_kg_per_s", "mean flow rate", "kg/s"),
-        ("mean_bottom_pressure_static_Pa", "mean bottom pressure at the opening", "Pa"),
-        ("mean_bottom_pressure_discharge_Pa", "mean bottom pressure, discharge window", "Pa"),
-        ("max_bottom_pressure_Pa", "largest segment pressure, discharge window", "Pa"),
-        ("dead_zone_fraction", "dead-zone fraction", "1"),
-    ],
-    "vibrating_silo": [
-        ("flow_rate_kg_per_s", "discharge rate W", "kg/s"),
-        ("janssen_ratio_top", "M_app/M after the last pour batch", "1"),
-        ("apparent_over_bed_before_open", "bottom mass / bed before opening", "1"),
-        ("wall_shear_rate_per_s", "measured wall shear rate", "1/s"),
-    ],
-    "pea_silo": [
-        ("emptying_time_s", "emptying time T_d", "s"),
-        ("flow_rate_kg_per_s", "mass flow rate", "kg/s"),
-        ("alpha", "fractional order alpha (fit)", "1"),
-    ],
-    "soybean_silo": [
-        ("discharge_time_s", "discharge time (extrapolated)", "s"),
-        ("flow_rate_kg_per_s", "mass flow rate", "kg/s"),
-        ("overpressure_coefficient", "overpressure coefficient gamma", "1"),
-        ("mfi_mean", "mass flow index", "1"),
-        ("max_static_wall_pressure_Pa", "largest static wall pressure", "Pa"),
-    ],
-}
-
-#: headlines shown per row but left out of the max |error| (and so of the front), and why
-NOT_IN_MAX = {
-    "silo_bottoms_2d": {
-        "dead_zone_fraction": "seed 002's claim is where the dead zones are (flat-bottom corners), not a "
-                              "number; the fraction of grains not yet moved after a fixed 1 s of discharge "
-                              "depends on how much of the bed has left, i.e. on the bed height",
-    },
-}
-
+from silolib.tables import read_sweep_table, sweep_table
 
 def _number(x):
     """float(x) if x is a finite real number, else None."""
@@ -87,28 +47,32 @@ def _number(x):
 
 # ---- one run -> headline numbers ---------------------------------------------------------
 
+def _module(scenario: str):
+    mod = api.analysis_module(scenario)
+    if mod is None:
+        raise ValueError(f"scenario: {scenario!r} has no analysis module (analysis/{scenario}.py)")
+    return mod
+
+
+def headline_list(scenario: str) -> list:
+    """[key, label, unit] of the scenario's headlines (its ``HEADLINES``)."""
+    return [[h.key, h.label, h.unit] for h in _module(scenario).HEADLINES]
+
+
+def not_in_max(scenario: str) -> dict:
+    """{key: why} of the headlines shown but left out of a row's largest error."""
+    return {h.key: h.why_not_in_max for h in _module(scenario).HEADLINES if not h.in_max}
+
+
 def headlines(scenario: str, rec) -> dict:
-    """Headline numbers (:data:`HEADLINES` keys -> float or None) of one run record,
-    from the scenario's own per-run analysis function."""
-    if scenario not in HEADLINES:
-        raise ValueError(f"scenario: no headline list for {scenario!r}; known: {sorted(HEADLINES)}")
+    """Headline numbers (the scenario's ``HEADLINES`` keys -> float or None) of one run
+    record, from the scenario's own ``analyze_run``."""
+    mod = _module(scenario)
     if rec.scenario != scenario:
         raise ValueError(f"{rec.path or 'run'}: run of scenario {rec.scenario!r}, expected {scenario!r}")
-    if scenario == "silo_bottoms_2d":
-        from analysis import silo_bottoms_2d as m
-        r = m.analyze_run(rec)
-    elif scenario == "vibrating_silo":
-        from analysis import vibrating_silo as m
-        r = m.run_numbers(rec)
-        pm, pa = np.asarray(r["pour_mass_kg"], float), np.asarray(r["pour_apparent_mass_kg"], float)
-        r["janssen_ratio_top"] = float(pa[-1] / pm[-1]) if len(pm) and pm[-1] > 0 else None
-    elif scenario == "pea_silo":
-        from analysis import pea_silo as m
-        r, _ = m.analyze_run(rec)
-    else:
-        from analysis import soybean_silo as m
-        r = m.analyse_run(rec)
-    return {k: _number(r.get(k)) for k, _, _ in HEADLINES[scenario]}
+    case = dict(api.run_basics(rec))
+    case.update(mod.analyze_run(rec))
+    return api.headline_numbers(mod, case)
 
 
 # ---- pure functions on numbers --------------------------------------------------------------
@@ -168,8 +132,8 @@ def summarise(scenario: str, rows: list) -> dict:
     dict with ``rows`` (each with ``errors``, ``max_abs_error``, ``on_front``,
     ``speedup_vs_reference``), ``front`` (descriptions, by cost), ``reference``,
     ``quick``, ``full`` (descriptions or None), ``headlines`` ([key, label, unit]),
-    ``not_in_max`` (headlines left out of the max |error|, with the reason, from
-    :data:`NOT_IN_MAX`) and ``n_rows_run``.
+    ``not_in_max`` (headlines left out of the max |error|, with the reason, from the
+    scenario's ``HEADLINES``) and ``n_rows_run``.
 
     Raises
     ------
@@ -177,10 +141,9 @@ def summarise(scenario: str, rows: list) -> dict:
         no (or more than one) reference row, the reference row not run, or a row whose
         run belongs to another scenario.
     """
-    if scenario not in HEADLINES:
-        raise ValueError(f"scenario: no headline list for {scenario!r}; known: {sorted(HEADLINES)}")
-    keys = [k for k, _, _ in HEADLINES[scenario]]
-    excluded = NOT_IN_MAX.get(scenario, {})
+    heads = headline_list(scenario)
+    keys = [k for k, _, _ in heads]
+    excluded = not_in_max(scenario)
     refs = [r for r in rows if "reference" in r["roles"]]
     if len(refs) != 1:
         raise ValueError(f"{scenario} sweep: needs exactly one reference row, found {len(refs)}")
@@ -210,7 +173,7 @@ def summarise(scenario: str, rows: list) -> dict:
         sel = [r["description"] for r in out_rows if name in r["roles"]]
         return sel[0] if sel else None
 
-    return dict(scenario=scenario, headlines=[list(h) for h in HEADLINES[scenario]], rows=out_rows,
+    return dict(scenario=scenario, headlines=heads, rows=out_rows,
                 front=[out_rows[i]["description"] for i in front], reference=ref["description"],
                 quick=role("quick"), full=role("full"), n_rows_run=sum(r["run"] for r in out_rows),
                 not_in_max=dict(excluded),
@@ -219,10 +182,6 @@ def summarise(scenario: str, rows: list) -> dict:
 
 
 # ---- files -------------------------------------------------------------------------------------
-
-def sweep_run_path(sweep_root: str, scenario: str, state_id: str) -> str:
-    return os.path.join(sweep_root, scenario, "runs", f"{state_id}.h5")
-
 
 def collect(scenario: str, table: str, sweep_root: str) -> list:
     """The rows of sweep ``table`` with their stored runs' CPU time and headlines.
@@ -237,7 +196,7 @@ def collect(scenario: str, table: str, sweep_root: str) -> list:
             params = params_for_level(scenario, row["level"], row["params"])
         except ValueError as e:
             raise ValueError(f"sweep table {table}:{row['line']} ({scenario}): {e}") from None
-        path = sweep_run_path(sweep_root, scenario, params.state_id)
+        path = io.run_path(sweep_root, scenario, params.state_id)
         item = dict(description=row["description"], roles=row["roles"], level=row["level"],
                     state_id=params.state_id, scenario=None, cpu_time_s=None, headlines=None, path=path)
         if os.path.exists(path):
@@ -261,17 +220,15 @@ def collect(scenario: str, table: str, sweep_root: str) -> list:
     return rows
 
 
-def json_path(out_root: str, scenario: str) -> str:
-    return os.path.join(out_root, scenario, "speed_error.json")
-
-
-def analyze(out_root: str, scenario: str, table: str, sweep_root: str | None = None):
+def analyze(out_root: str, scenario: str, table: str | None = None, sweep_root: str | None = None):
     """Speed against error of ``scenario`` from the stored runs of its sweep ``table``
-    (under ``sweep_root``, default ``out_root/sweep``): writes
+    (default ``yade_scripts/tables/<scenario>.sweep.table``) under ``sweep_root``
+    (default :func:`io.sweep_dir`): writes
     ``out_root/<scenario>/speed_error.json`` and the figure, returns the summary; None
     (and no file; an older one is removed) when no row of the sweep has a stored run."""
-    sweep_root = sweep_root or os.path.join(out_root, "sweep")
-    target = json_path(out_root, scenario)
+    sweep_root = sweep_root or io.sweep_dir(out_root)
+    table = table or sweep_table(scenario)
+    target = io.speed_error_path(out_root, scenario)
     if os.path.exists(target):
         os.unlink(target)          # derived data: never leave a summary of other runs behind
     rows = collect(scenario, table, sweep_root)
@@ -280,7 +237,7 @@ def analyze(out_root: str, scenario: str, table: str, sweep_root: str | None = N
     result = summarise(scenario, rows)
     for r, src in zip(result["rows"], rows):
         r["particle_steps_per_s"] = src.get("particle_steps_per_s")
-    result["table"] = os.path.relpath(table, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    result["table"] = os.path.relpath(table, io.repo_root())
     result["nproc"] = os.cpu_count()
     return _publish(out_root, scenario, result)
 
@@ -289,21 +246,36 @@ def _publish(out_root: str, scenario: str, result: dict) -> dict:
     """Draw the front of ``result`` into ``out_root/<scenario>/figures`` and write it as
     ``out_root/<scenario>/speed_error.json``; returns it with its figure paths."""
     from analysis.figures import speed_error as fig
-    fig_dir = os.path.join(out_root, scenario, "figures")
+    fig_dir = io.figure_dir(out_root, scenario)
     os.makedirs(fig_dir, exist_ok=True)
     paths = fig.draw(result, fig_dir)
     result["figures"] = [os.path.relpath(p, out_root) for p in paths if p.endswith(".png")]
-    io.write_json(json_path(out_root, scenario), io.json_safe(result))
+    io.write_json(io.speed_error_path(out_root, scenario), io.json_safe(result))
     return result
 
 
 SUMMARY_KEYS = ("rows", "front", "reference", "headlines")   # required in every speed_error.json
+#: A stored summary may also hold ``findings``: [{"title": str, "text": str, "source": str}],
+#: the conclusions of the scenario's speed-against-error studies (benchmarks/, docs/<s>.md),
+#: which the report shows under the sweep; :func:`store` keeps them when it re-stores the rows.
+FINDING_KEYS = ("title", "text", "source")
+
+
+def check_findings(result: dict, where: str) -> list:
+    """The ``findings`` of a speed-against-error summary, checked ([] when absent)."""
+    items = result.get("findings", [])
+    if not isinstance(items, list):
+        raise ValueError(f"{where}: 'findings' must be a list")
+    for i, f in enumerate(items):
+        missing = [k for k in FINDING_KEYS if not isinstance(f, dict) or k not in f]
+        if missing:
+            raise ValueError(f"{where}: finding {i} lacks {missing}")
+    return items
 STORED_DIR = os.path.join("docs", "speed_error")   # measured sweep summaries kept in the repository
 
 
 def stored_path(scenario: str) -> str:
-    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    return os.path.join(repo, STORED_DIR, f"{scenario}.json")
+    return os.path.join(io.stored_dir("speed_error"), f"{scenario}.json")
 
 
 def from_stored(out_root: str, scenario: str):
@@ -329,6 +301,9 @@ def store(out_root: str, scenario: str, stored_on: str, commit: str) -> str:
     result = dict(result, stored_on=stored_on, stored_commit=commit)
     result.pop("figures", None)
     target = stored_path(scenario)
+    old = io.read_summary_json(target, scenario, (), scenario_key_required=True) if os.path.exists(target) else None
+    if old is not None and "findings" in old:
+        result["findings"] = old["findings"]   # the written conclusions of the studies are kept
     os.makedirs(os.path.dirname(target), exist_ok=True)
     io.write_json(target, io.json_safe(result))
     return target
@@ -336,5 +311,5 @@ def store(out_root: str, scenario: str, stored_on: str, commit: str) -> str:
 
 def load(out_root: str, scenario: str):
     """The scenario's speed_error.json, checked; None when it does not exist."""
-    return io.read_summary_json(json_path(out_root, scenario), scenario, SUMMARY_KEYS,
+    return io.read_summary_json(io.speed_error_path(out_root, scenario), scenario, SUMMARY_KEYS,
                                 scenario_key_required=True)

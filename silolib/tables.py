@@ -5,6 +5,24 @@ whitespace-separated values, ``=`` repeats the value above; columns starting wit
 """
 from __future__ import annotations
 
+import os
+
+#: the parameter tables: ``<scenario>.<level>.table`` (a level's runs),
+#: ``<scenario>.sweep.table`` (speed against error), ``<scenario>.<study>.table`` (a study)
+TABLES_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "yade_scripts", "tables")
+
+
+def level_table(scenario: str, level: str) -> str:
+    return os.path.join(TABLES_DIR, f"{scenario}.{level}.table")
+
+
+def sweep_table(scenario: str) -> str:
+    return os.path.join(TABLES_DIR, f"{scenario}.sweep.table")
+
+
+def study_table(scenario: str, study: str) -> str:
+    return os.path.join(TABLES_DIR, f"{scenario}.{study}.table")
+
 
 def read_table(path: str) -> tuple[list[str], list[dict[str, str]], list[int]]:
     """Header, rows (dict column -> string) and their 1-based line numbers."""

@@ -1,7 +1,6 @@
 """Figures every scenario gets: the discharge curves of all its stored runs."""
 from __future__ import annotations
 
-import glob
 import os
 
 import matplotlib
@@ -28,25 +27,14 @@ def save_png(fig, path: str, tight: bool = False) -> str:
     return path
 
 
-def completed_runs(out_root: str, scenario: str):
-    """All completed run files of ``scenario`` under ``out_root`` (sorted by name)."""
-    runs = []
-    for path in sorted(glob.glob(os.path.join(out_root, scenario, "runs", "*.h5"))):
-        if io.is_complete(path, scenario):
-            runs.append(io.read_run(path, scenario=scenario))
-    return runs
-
-
-def draw_discharge_overview(out_root: str, scenario: str):
-    """Discharged mass against time since opening for every completed run of the
-    scenario that logged grain exits (fields ``exit_time``, ``exit_mass`` and attribute
-    ``outlet_open_time_s``).  Writes ``<scenario>/figures/discharge_overview.csv`` (long
-    format: run index, t, m) and the PNG drawn from it.  Returns the paths or [] ."""
-    runs = [r for r in completed_runs(out_root, scenario)
-            if "exit_time" in r.fields and "outlet_open_time_s" in r.attrs]
+def draw_discharge_overview(fig_dir: str, runs, scenario: str):
+    """Discharged mass against time since opening for every run of ``runs`` that logged
+    grain exits (fields ``exit_time``, ``exit_mass`` and attribute
+    ``outlet_open_time_s``).  Writes ``fig_dir/discharge_overview.csv`` (long format:
+    run index, t, m) and the PNG drawn from it.  Returns the paths or [] ."""
+    runs = [r for r in runs if "exit_time" in r.fields and "outlet_open_time_s" in r.attrs]
     if not runs:
         return []
-    fig_dir = os.path.join(out_root, scenario, "figures")
     os.makedirs(fig_dir, exist_ok=True)
     cols = {"run": [], "t": [], "m": []}
     labels = []

@@ -16,7 +16,10 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, Mapping
 
-LEVELS = ("smoke", "quick", "full")
+#: resolution levels, cheapest first: ``smoke`` (seconds, tests), ``quick`` (the whole
+#: ``./run_all.sh``), ``reference`` (the settings that resolve each paper's mechanism,
+#: hours; results kept in docs/studies/), ``full`` (the paper's own scale, a cluster)
+LEVELS = ("smoke", "quick", "reference", "full")
 
 
 def param(default, unit: str, doc: str, *, gt=None, ge=None, lt=None, le=None,
@@ -165,7 +168,7 @@ class ScenarioParams:
 class RunSettings:
     """How a run is executed; none of this changes the physics or ``state_id``.
 
-    level : one of ``smoke``, ``quick``, ``full``.
+    level : one of :data:`LEVELS`.
     record_period_s : time between two recorder samples [s] (simulated time).
     progress_period_s : wall-clock time between two progress lines [s].
     """
