@@ -216,3 +216,43 @@ def analyze_all(out_root: str, names=None) -> list:
         except Exception as e:   # report and go on with the others
             errors.append(f"{s}: {type(e).__name__}: {e}")
     return errors
+
+
+# ---- the reference level's summary, kept beside the quick numbers --------------------------
+
+REFERENCE_LEVEL = "reference"
+
+
+def stored_reference_path(scenario: str) -> str:
+    return os.path.join(io.stored_dir(STUDY_STORE), f"{scenario}_{REFERENCE_LEVEL}.json")
+
+
+def store_reference(out_root: str, scenario: str, stored_on: str, commit: str) -> str:
+    """Keep this results folder's reference-level summary.json (numbers and report rows)
+    in ``docs/studies/<scenario>_reference.json`` so that a quick report can show it."""
+    s = load_summary(out_root, scenario)
+    if s is None or s["level"] != REFERENCE_LEVEL:
+        raise ValueError(f"{io.summary_path(out_root, scenario)}: no {REFERENCE_LEVEL}-level summary to store "
+                         f"(found level {None if s is None else s['level']!r})")
+    s = dict(s, stored_on=stored_on, stored_commit=commit)
+    s.pop("figures", None)
+    target = stored_reference_path(scenario)
+    os.makedirs(os.path.dirname(target), exist_ok=True)
+    return io.write_json(target, io.json_safe(s))
+
+
+def load_reference(out_root: str, scenario: str):
+    """The reference-level summary to show beside this folder's numbers: this folder's
+    own when it ran the reference level, else the stored measured copy; None when
+    neither exists (``source`` says which)."""
+    here = load_summary(out_root, scenario)
+    if here is not None and here["level"] == REFERENCE_LEVEL:
+        return dict(here, source="this results folder")
+    path = stored_reference_path(scenario)
+    s = io.read_summary_json(path, scenario, ("level", "report"))
+    if s is None:
+        return None
+    paper.check_rows(s["report"], path)
+    s["source"] = (f"docs/{STUDY_STORE}/{scenario}_{REFERENCE_LEVEL}.json (measured {s.get('stored_on', '?')}, "
+                   f"commit {s.get('stored_commit', '?')})")
+    return s

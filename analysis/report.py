@@ -1,51 +1,25 @@
-"""REPORT.md and REPORT.html from stored results only (summary.json and run files).
+"""REPORT.md and REPORT.html from stored results only (summary.json files, the
+speed-against-error and study summaries, the stored reference-level summaries).
 
-Per scenario: the paper-vs-ours table of its summary.json ``report`` rows, its
-figures, level, CPU time and particle-steps/s summed over its stored runs; a top
-summary of how many headline numbers are reproduced.  Inputs that are incomplete
-or belong to another scenario or level are refused with a message naming the file.
+At the top, one grid: scenario x headline, each cell the verdict (reproduced / not
+reproduced / no paper value / not resolved at this level) with this folder's number
+and the reference level's.  Below it, each scenario's section: costs, the
+paper-vs-ours table (with the reference level's numbers beside ours when stored), its
+figures, its speed-against-error sweep and findings, its studies.  Then the studies
+not tied to a scenario.  Inputs that are incomplete or belong to another scenario or
+level are refused with a message naming the file.  Nothing here names a scenario.
 """
 from __future__ import annotations
 
 import base64
-import glob
 import html
 import os
 import re
 
-from analysis import io, speed_error
-from analysis.figures.common import completed_runs
+from analysis import io, paper, pipeline, speed_error
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-ROW_KEYS = ("quantity", "paper", "ours", "difference", "verdict")
-
-
-def load_summary(out_root: str, scenario: str) -> dict | None:
-    """The scenario's summary.json, checked; None when it does not exist."""
-    path = os.path.join(out_root, scenario, "summary.json")
-    s = io.read_summary_json(path, scenario, ("level", "report"))
-    if s is None:
-        return None
-    if not isinstance(s["report"], list):
-        raise ValueError(f"{path}: 'report' must be a list of rows")
-    for i, row in enumerate(s["report"]):
-        missing = [k for k in ROW_KEYS if k not in row]
-        if missing:
-            raise ValueError(f"{path}: report row {i} lacks {missing}")
-    return s
-
-
-def speed_error_section(doc_path: str) -> str:
-    """The body of the first ``## …Speed against error…`` (or ``…choice of the quick
-    level…``) section of a scenario's doc — its measured cost-vs-error tables — with
-    its sub-headings demoted under the report's, or "" if it has none."""
-    with open(doc_path) as f:
-        text = f.read()
-    m = re.search(r"^## [^\n]*([Ss]peed against error|choice of the quick level)[^\n]*\n(.*?)(?=^## |\Z)",
-                  text, re.M | re.S)
-    if not m:
-        return ""
-    return re.sub(r"^(#+) ", r"##\1 ", m.group(2).strip(), flags=re.M)
+VERDICT_CLASS = {paper.REPRODUCED: "ok", paper.NOT_REPRODUCED: "bad", paper.NO_PAPER_VALUE: "none",
+                 paper.NOT_RESOLVED: "unres"}
 
 
 def _fmt(v):
@@ -64,47 +38,218 @@ def _abs_pct(e):
     return "—" if e is None else f"{100 * e:.1f} %"
 
 
-def sweep_section(out_root: str, scenario: str) -> tuple[list, list, float]:
-    """Markdown lines of the measured speed-against-error sweep of ``scenario`` (from
-    ``<scenario>/speed_error.json``), the figures it shows and the sweep's CPU s; says
-    so when there is no sweep data (nothing is invented)."""
+def load_summary(out_root: str, scenario: str) -> dict | None:
+    """The scenario's summary.json, checked; None when it does not exist."""
+    return pipeline.load_summary(out_root, scenario)
+
+
+# ---- blocks: one document, written as Markdown and as HTML -----------------------------------
+# ("h", level, text) | ("p", text) | ("table", header, rows, classes) | ("img", path) |
+# ("raw_md", text) where text may hold **bold** and [label](link)
+
+def _inline_md(text: str) -> str:
+    return text
+
+
+def _inline_html(text: str) -> str:
+    out = html.escape(text)
+    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", out)
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+    out = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r"<a href='\2'>\1</a>", out)
+    return out
+
+
+def to_markdown(blocks) -> str:
+    lines = []
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            lines += ["#" * b[1] + " " + b[2], ""]
+        elif kind == "p":
+            lines += [_inline_md(b[1]), ""]
+        elif kind == "table":
+            _, header, rows, _ = b
+            lines.append("| " + " | ".join(header) + " |")
+            lines.append("|" + "---|" * len(header))
+            for r in rows:
+                lines.append("| " + " | ".join(str(c).replace("|", "/").replace("\n", " ") for c in r) + " |")
+            lines.append("")
+        elif kind == "img":
+            lines += [f"![{os.path.basename(b[1])}]({b[1]})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def markdown_blocks(text: str, demote: int = 0) -> list:
+    """Blocks of a plain Markdown text (headings, pipe tables, paragraphs and list items),
+    headings moved down by ``demote`` levels."""
+    blocks, table = [], None
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if table is None:
+                table = [cells, []]
+            elif not all(set(c) <= set("-: ") for c in cells):
+                table[1].append(cells)
+            continue
+        if table is not None:
+            blocks.append(("table", table[0], table[1], None))
+            table = None
+        m = re.match(r"^(#+)\s+(.*)", line)
+        if m:
+            blocks.append(("h", len(m.group(1)) + demote, m.group(2).strip()))
+        elif line.strip():
+            blocks.append(("p", line.strip()))
+    return blocks
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", text.lower()).strip("-")
+
+
+def to_html(blocks, out_root: str) -> str:
+    out = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>Reproduction report</title>",
+           "<style>body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 1em}"
+           "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #999;padding:3px 6px;"
+           "vertical-align:top;font-size:0.9em}img{max-width:100%}code{background:#eee}"
+           "td.ok{background:#c8efc8}td.bad{background:#f6c6c6}td.none{background:#eee}"
+           "td.unres{background:#f9e4b7}table.grid td{min-width:9em}</style></head><body>"]
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            k = min(b[1], 6)
+            out.append(f"<h{k} id='{_slug(b[2])}'>{_inline_html(b[2])}</h{k}>")
+        elif kind == "p":
+            out.append(f"<p>{_inline_html(b[1])}</p>")
+        elif kind == "table":
+            _, header, rows, classes = b
+            cls = " class='grid'" if header and header[0] == "scenario" else ""
+            out.append(f"<table{cls}><tr>" + "".join(f"<th>{_inline_html(h)}</th>" for h in header) + "</tr>")
+            for i, r in enumerate(rows):
+                rc = classes[i] if classes else [""] * len(r)
+                out.append("<tr>" + "".join(
+                    f"<td class='{c}'>" + _inline_html(str(v)).replace("\n", "<br>") + "</td>"
+                    for v, c in zip(r, rc)) + "</tr>")
+            out.append("</table>")
+        elif kind == "img":
+            with open(os.path.join(out_root, b[1]), "rb") as f:
+                data = base64.b64encode(f.read()).decode()
+            out.append(f"<p><img alt='{html.escape(os.path.basename(b[1]))}' "
+                       f"src='data:image/png;base64,{data}'></p>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+# ---- pieces ------------------------------------------------------------------------------------
+
+def _doc_link(out_root: str, scenario: str, row: dict) -> str:
+    doc = os.path.join(io.repo_root(), "docs", f"{scenario}.md")
+    if not os.path.exists(doc):
+        return ""
+    rel = os.path.relpath(doc, out_root)
+    anchor = row.get("doc_anchor") or ""
+    return f"[why: docs/{scenario}.md{'#' + anchor if anchor else ''}]({rel}{'#' + anchor if anchor else ''})"
+
+
+def _reference_by_headline(ref) -> dict:
+    if not ref:
+        return {}
+    return {r["headline"]: r for r in ref["report"] if r.get("headline")}
+
+
+def grid_block(out_root: str, entries) -> list:
+    """The verdict grid: one row per scenario, one cell per headline row of its table."""
+    width = max((len([r for r in s["report"] if r.get("headline")]) for _, s, _ in entries if s), default=0)
+    if width == 0:
+        return [("p", "No scenario has a summary with headline rows yet.")]
+    rows, classes = [], []
+    for name, summary, ref in entries:
+        if summary is None:
+            rows.append([name, "no summary (no completed run)"] + [""] * (width - 1))
+            classes.append([""] * (width + 1))
+            continue
+        refs = _reference_by_headline(ref)
+        cells, cls = [name], [""]
+        for r in [r for r in summary["report"] if r.get("headline")]:
+            text = f"**{r['headline']}**: {r['verdict']}\n{summary['level']}: {_fmt(r.get('ours'))}"
+            rr = refs.get(r["headline"])
+            if rr is not None:
+                text += f"\nreference: {_fmt(rr.get('ours'))} ({rr['verdict']})"
+            cells.append(text)
+            cls.append(VERDICT_CLASS.get(r["verdict"], ""))
+        cells += [""] * (width + 1 - len(cells))
+        cls += [""] * (width + 1 - len(cls))
+        rows.append(cells)
+        classes.append(cls)
+    return [("table", ["scenario"] + [f"headline {k + 1}" for k in range(width)], rows, classes)]
+
+
+def table_block(out_root: str, scenario: str, summary: dict, ref) -> list:
+    refs = _reference_by_headline(ref)
+    with_ref = bool(refs)
+    header = ["quantity", "paper", f"ours ({summary['level']})"] + (["reference level"] if with_ref else []) + \
+             ["difference", "tolerance", "verdict", "note"]
+    rows, classes = [], []
+    for r in summary["report"]:
+        note = r.get("note") or ""
+        if r["verdict"] == paper.NOT_RESOLVED:
+            note = (note + "; " if note else "") + f"not resolved: {r.get('not_resolved_why', '')}"
+        if r["verdict"] in (paper.NOT_REPRODUCED, paper.NOT_RESOLVED):
+            link = _doc_link(out_root, scenario, r)
+            note = (note + " " + link).strip()
+        cells = [r["quantity"], _fmt(r.get("paper")), _fmt(r.get("ours"))]
+        if with_ref:
+            rr = refs.get(r.get("headline"))
+            cells.append("—" if rr is None else f"{_fmt(rr.get('ours'))} ({rr['verdict']})")
+        cells += [_fmt(r.get("difference")), _fmt(r.get("tolerance")), r["verdict"], note]
+        rows.append(cells)
+        cls = [""] * len(cells)
+        cls[-2] = VERDICT_CLASS.get(r["verdict"], "")
+        classes.append(cls)
+    blocks = [("table", header, rows, classes)]
+    if ref is not None:
+        blocks.append(("p", f"Reference level: from {ref['source']}."))
+    return blocks
+
+
+def sweep_blocks(out_root: str, scenario: str) -> tuple[list, list, float]:
+    """Blocks of the measured speed-against-error sweep of ``scenario``, the figures it
+    shows and the sweep's CPU s; says so when there is no sweep data."""
     table = os.path.join("yade_scripts", "tables", f"{scenario}.sweep.table")
-    head = [f"### Speed against error: sweep `{table}` (stored runs)", ""]
+    head = [("h", 3, f"Speed against error: sweep `{table}`")]
     se = speed_error.load(out_root, scenario)
     if se is None:
-        stored = glob.glob(os.path.join(out_root, "sweep", scenario, "runs", "*.h5"))
+        stored = io.run_files(io.sweep_dir(out_root), scenario)
         if stored:
-            return head + [f"{len(stored)} sweep run file(s) are stored under `sweep/{scenario}/runs/` but there "
-                           "is no speed-against-error summary: its analysis refused them (see the message "
-                           "of `./run_all.sh`; e.g. the reference row has not been run yet).", ""], [], 0.0
-        if os.path.exists(os.path.join(REPO, table)):
-            return head + [f"No sweep data stored: no row of `{table}` has a complete run under "
-                           f"`sweep/{scenario}/runs/` (run `./run_all.sh --sweep --only {scenario}`).", ""], [], 0.0
-        return head + ["No sweep table for this scenario.", ""], [], 0.0
-    lines, figs = list(head), []
+            return head + [("p", f"{len(stored)} sweep run file(s) are stored under `sweep/{scenario}/runs/` but "
+                            "there is no speed-against-error summary: its analysis refused them (see the message "
+                            "of `./run_all.sh`; e.g. the reference row has not been run yet).")], [], 0.0
+        if os.path.exists(os.path.join(io.repo_root(), table)):
+            return head + [("p", f"No sweep data stored: no row of `{table}` has a complete run under "
+                            f"`sweep/{scenario}/runs/` (run `./run_all.sh --sweep --only {scenario}`).")], [], 0.0
+        return head + [("p", "No sweep table for this scenario.")], [], 0.0
+    blocks, figs = list(head), []
     if se.get("source"):
-        lines += [f"From the stored measured sweep summary {se['source']}; run `./run_all.sh --sweep "
-                  f"--only {scenario}` to remeasure it on this machine.", ""]
+        blocks.append(("p", f"From the stored measured sweep summary {se['source']}; run `./run_all.sh --sweep "
+                            f"--only {scenario}` to remeasure it on this machine."))
     for fpath in se.get("figures", []):
         if not os.path.exists(os.path.join(out_root, fpath)):
             raise ValueError(f"{scenario}/speed_error.json: figure {fpath} is listed but missing")
-        lines += [f"![{os.path.basename(fpath)}]({fpath})", ""]
+        blocks.append(("img", fpath))
         figs.append(fpath)
     keys = [h[0] for h in se["headlines"]]
-    lines += ["Relative error of each headline against the reference row "
-              f"`{se['reference']}` ((x − x_ref)/|x_ref|, one run per row, so it includes the "
-              "realisation noise of a DEM run); CPU s of the run file; front = on the Pareto front "
-              "of (CPU s, max |error|).", ""]
     skip = se.get("not_in_max") or {}
-    lines.append("| row | role | level | CPU s | × faster than ref. | "
-                 + " | ".join(f"{h[1]} [{h[2]}]" + (" (not in max)" if h[0] in skip else "")
-                              for h in se["headlines"]) + " | max abs error | front |")
-    lines.append("|" + "---|" * (7 + len(keys)))
+    blocks.append(("p", "Relative error of each headline against the reference row "
+                        f"`{se['reference']}` ((x − x_ref)/|x_ref|, one run per row, so it includes the "
+                        "realisation noise of a DEM run); CPU s of the run file; front = on the Pareto front "
+                        "of (CPU s, max |error|)."))
+    header = ["row", "role", "level", "CPU s", "× faster than ref."] + \
+             [f"{h[1]} [{h[2]}]" + (" (not in max)" if h[0] in skip else "") for h in se["headlines"]] + \
+             ["max abs error", "front"]
+    rows = []
     for r in se["rows"]:
         role = "+".join(r["roles"])
         if not r["run"]:
-            lines.append(f"| {r['description']} | {role} | {r['level']} | not run | — | "
-                         + " | ".join("—" for _ in keys) + " | — | — |")
+            rows.append([r["description"], role, r["level"], "not run", "—"] + ["—"] * len(keys) + ["—", "—"])
             continue
         cells = []
         for k in keys:
@@ -112,155 +257,119 @@ def sweep_section(out_root: str, scenario: str) -> tuple[list, list, float]:
             cells.append("—" if v is None else (f"{v:.4g} (ref.)" if "reference" in r["roles"]
                                                 else f"{v:.4g} ({_pct(r['errors'].get(k))})"))
         sp = r.get("speedup_vs_reference")
-        lines.append(f"| {r['description']} | {role} | {r['level']} | {r['cpu_time_s']:.1f} | "
-                     f"{'—' if sp is None else f'{sp:.2g}'} | " + " | ".join(cells)
-                     + f" | {_abs_pct(r['max_abs_error'])} | "
-                     + ("yes" if r["on_front"] else "") + " |")
-    lines.append("")
+        rows.append([r["description"], role, r["level"], f"{r['cpu_time_s']:.1f}",
+                     "—" if sp is None else f"{sp:.2g}"] + cells +
+                    [_abs_pct(r["max_abs_error"]), "yes" if r["on_front"] else ""])
+    blocks.append(("table", header, rows, None))
+    labels = {h[0]: h[1] for h in se["headlines"]}
     for k, why in skip.items():
-        lines += [f"Not in the max abs error: {dict((h[0], h[1]) for h in se['headlines']).get(k, k)} ({why}).", ""]
+        blocks.append(("p", f"Not in the max abs error: {labels.get(k, k)} ({why})."))
     q, f = se.get("quick"), se.get("full")
     cpu = sum(r["cpu_time_s"] for r in se["rows"] if r["run"])
-    lines += [f"Pareto front (by cost): {', '.join(se['front']) or '—'}. Quick level: "
-              f"{q or 'not a row of the sweep'}; full level: {f or 'not a row of the sweep (not run)'}. "
-              f"{se.get('n_rows_run', '?')} of {len(se['rows'])} rows run, {cpu:.0f} CPU s in all "
-              f"(machine: {se.get('nproc', '?')} cores).", ""]
-    return lines, figs, cpu
+    blocks.append(("p", f"Pareto front (by cost): {', '.join(se['front']) or '—'}. Quick level: "
+                        f"{q or 'not a row of the sweep'}; full level: {f or 'not a row of the sweep (not run)'}. "
+                        f"{se.get('n_rows_run', '?')} of {len(se['rows'])} rows run, {cpu:.0f} CPU s in all "
+                        f"(machine: {se.get('nproc', '?')} cores)."))
+    findings = speed_error.check_findings(se, io.speed_error_path(out_root, scenario))
+    if findings:
+        blocks.append(("h", 4, "Findings of the speed-against-error studies"))
+        for item in findings:
+            blocks.append(("p", f"**{item['title']}.** {item['text']} (source: {item['source']})"))
+    return blocks, figs, cpu
 
 
-def run_costs(runs) -> dict:
-    cpu = sum(float(r.attrs.get("cpu_time_s", 0.0)) for r in runs)
-    steps = sum(float(r.attrs.get("particle_steps", 0.0)) for r in runs)
-    levels = sorted({r.settings.get("level", "?") for r in runs})
-    return dict(n_runs=len(runs), cpu_time_s=cpu, particle_steps=steps,
-                particle_steps_per_s=steps / cpu if cpu > 0 else float("nan"), levels=levels)
+def study_blocks(out_root: str, scenario: str) -> list:
+    from analysis import scenario as api
+    mod = api.analysis_module(scenario)
+    blocks = []
+    for name, study in getattr(mod, "STUDIES", {}).items():
+        data = pipeline.load_study(out_root, scenario, name, study)
+        blocks.append(("h", 3, f"Study: {study.title}"))
+        if data is None:
+            blocks.append(("p", f"Not run here and no stored copy (`./run_all.sh --study {name} --only {scenario}`)."))
+            continue
+        blocks.append(("p", f"From {data['source']}."))
+        if study.section is not None:
+            blocks += markdown_blocks("\n".join(study.section(data)), demote=3)
+        for fpath in data.get("figures", []) if data.get("source") == "this results folder" else []:
+            if os.path.exists(os.path.join(out_root, fpath)) and fpath.endswith(".png"):
+                blocks.append(("img", fpath))
+    return blocks
 
 
-def build_report(out_root: str, scenarios) -> list[str]:
+def build_report(out_root: str, names) -> list[str]:
     """Write ``REPORT.md`` and ``REPORT.html`` under ``out_root``; returns their paths."""
-    sections, figures_all = [], []
-    scenarios = list(scenarios)
-    n_rep = n_rows = n_fronts = 0
+    names = list(names)
+    sections, entries = [], []
+    n_rep = n_rows = n_unres = n_fronts = 0
     total_cpu = sweep_cpu = 0.0
     levels_used = set()
-    for s in scenarios:
-        runs = completed_runs(out_root, s)
-        costs = run_costs(runs)
+    for s in names:
+        runs = io.completed_runs(out_root, s)
+        c = pipeline.costs(runs)
         summary = load_summary(out_root, s)
-        if summary is not None and runs and summary["level"] not in costs["levels"]:
-            raise ValueError(f"{os.path.join(out_root, s, 'summary.json')}: level {summary['level']!r} "
-                             f"but the stored runs are at {costs['levels']} (stale summary: rerun the analysis)")
-        total_cpu += costs["cpu_time_s"]
-        levels_used.update(costs["levels"])
-        lines = [f"## {s}", ""]
-        if not runs:
-            lines += ["No completed run stored.", ""]
-        lines.append(f"Level: {', '.join(costs['levels']) or '—'}; {costs['n_runs']} runs; "
-                     f"{costs['cpu_time_s']:.1f} CPU s; "
-                     f"{costs['particle_steps_per_s']:.3g} particle-steps/s (machine: {os.cpu_count()} cores).")
-        lines.append("")
+        if summary is not None and runs and summary["level"] != pipeline._level_text(c["levels"]):
+            raise ValueError(f"{io.summary_path(out_root, s)}: level {summary['level']!r} but the stored runs "
+                             f"are at {c['levels']} (stale summary: rerun the analysis)")
+        if summary is not None and not runs:
+            raise ValueError(f"{io.summary_path(out_root, s)}: a summary without any completed run file "
+                             "(stale summary: rerun the analysis)")
+        ref = pipeline.load_reference(out_root, s)
+        if ref is not None and summary is not None and ref.get("source") == "this results folder":
+            ref = None      # this folder is the reference level: its numbers are the 'ours' column
+        entries.append((s, summary, ref))
+        total_cpu += c["cpu_time_s"]
+        levels_used.update(c["levels"])
+        blocks = [("h", 2, s)]
+        pss = c["particle_steps_per_s"]
+        blocks.append(("p", f"Level: {', '.join(c['levels']) or '—'}; {c['n_runs']} runs; "
+                            f"{c['cpu_time_s']:.1f} CPU s; "
+                            f"{'—' if pss is None else f'{pss:.3g}'} particle-steps/s "
+                            f"(machine: {os.cpu_count()} cores)."))
         if summary is None:
-            why = ("no level run stored" if not runs else "this scenario's analysis is not available "
-                   "in this checkout or has not run")
-            lines += [f"No summary.json ({why}).", ""]
+            blocks.append(("p", "No summary.json (no completed run stored)."))
         else:
-            rows = summary["report"]
-            if rows:
-                lines += ["| quantity | paper | ours | difference | tolerance | verdict |",
-                          "|---|---|---|---|---|---|"]
-                for r in rows:
-                    lines.append("| " + " | ".join(_fmt(r.get(k)) for k in
-                                                    ("quantity", "paper", "ours", "difference", "tolerance", "verdict")) + " |")
-                    if r.get("paper") not in (None, "", "—") and r.get("verdict") != "no paper value":
-                        n_rows += 1
-                        n_rep += r.get("verdict") == "reproduced"
-                lines.append("")
-        figs = list((summary or {}).get("figures", []))
-        overview = os.path.join(s, "figures", "discharge_overview.png")
-        if os.path.exists(os.path.join(out_root, overview)) and overview not in figs:
-            figs.append(overview)
-        for fpath in figs:
-            if fpath.endswith(".png"):
+            if summary["report"]:
+                blocks += table_block(out_root, s, summary, ref)
+            for r in summary["report"]:
+                if r["verdict"] in (paper.REPRODUCED, paper.NOT_REPRODUCED):
+                    n_rows += 1
+                    n_rep += r["verdict"] == paper.REPRODUCED
+                n_unres += r["verdict"] == paper.NOT_RESOLVED
+            for fpath in summary.get("figures", []):
                 if not os.path.exists(os.path.join(out_root, fpath)):
                     raise ValueError(f"{s}/summary.json: figure {fpath} is listed but missing")
-                lines += [f"![{os.path.basename(fpath)}]({fpath})", ""]
-                figures_all.append(fpath)
-        sweep_lines, sweep_figs, cpu_sweep = sweep_section(out_root, s)
-        lines += sweep_lines
-        figures_all += sweep_figs
-        n_fronts += bool(sweep_figs)
-        sweep_cpu += cpu_sweep
-        doc = os.path.join(REPO, "docs", f"{s}.md")
-        if os.path.exists(doc):
-            study = speed_error_section(doc)
-            if study:
-                lines += [f"### Speed against error (from `docs/{s}.md`, measured by its studies)", "",
-                          study, ""]
-            lines += [f"Choices and details: `docs/{s}.md`.", ""]
-        sections.append("\n".join(lines))
-    frac = os.path.join(REPO, "benchmarks", "fractional_results.md")
-    if os.path.exists(frac):
-        with open(frac) as f:
-            body = f.read()
-        body = re.sub(r"^#", "###", body, flags=re.M)
-        fig = os.path.join("fractional", "fractional_solution_family.png")
-        figline = f"![solution family]({fig})\n\n" if os.path.exists(os.path.join(out_root, fig)) else ""
-        sections.append("## analysis.fractional (solver benchmark, stored table)\n\n" + figline + body)
-    head = ["# Reproduction report", "",
-            f"Headline numbers reproduced: **{n_rep} of {n_rows}** that have a paper value; "
-            f"levels: {', '.join(sorted(levels_used)) or '—'}; total CPU time of the stored runs "
-            f"{total_cpu:.0f} s.", "",
-            f"Speed-against-error fronts: {n_fronts} of {len(scenarios)} scenarios, from sweep runs "
-            f"(this results folder's, or the measured summaries kept in docs/speed_error/, as each "
-            f"section says; {sweep_cpu:.0f} CPU s of sweep runs, not in the total above).", "",
-            "Every number below is read from the stored run files and summary.json "
-            "(`./run_all.sh --redraw` rebuilds this page without simulating).", ""]
-    md = "\n".join(head) + "\n" + "\n\n".join(sections) + "\n"
+                blocks.append(("img", fpath))
+        sb, sfigs, scpu = sweep_blocks(out_root, s)
+        blocks += sb
+        n_fronts += bool(sfigs)
+        sweep_cpu += scpu
+        blocks += study_blocks(out_root, s)
+        if os.path.exists(os.path.join(io.repo_root(), "docs", f"{s}.md")):
+            blocks.append(("p", f"Choices and details: `docs/{s}.md`."))
+        sections.append(blocks)
+    for title, lines, figs in pipeline.global_study_sections(out_root):
+        blocks = [("h", 2, title)] + [("img", f) for f in figs]
+        blocks += markdown_blocks("\n".join(lines), demote=2)
+        sections.append(blocks)
+    head = [("h", 1, "Reproduction report"),
+            ("p", f"Headline numbers reproduced: **{n_rep} of {n_rows}** that have a paper value and are "
+                  f"resolved at this level ({n_unres} more not resolved at this level); levels: "
+                  f"{', '.join(sorted(levels_used)) or '—'}; total CPU time of the stored runs {total_cpu:.0f} s."),
+            ("p", f"Speed-against-error fronts: {n_fronts} of {len(names)} scenarios, from sweep runs "
+                  f"(this results folder's, or the measured summaries kept in docs/speed_error/, as each "
+                  f"section says; {sweep_cpu:.0f} CPU s of sweep runs, not in the total above)."),
+            ("p", "Every number below is read from the stored run files and summary files "
+                  "(`./run_all.sh --redraw` rebuilds this page without simulating)."),
+            ("h", 2, "Verdicts at a glance")] + grid_block(out_root, entries)
+    blocks = head + [b for sec in sections for b in sec]
     md_path = os.path.join(out_root, "REPORT.md")
-    _write_text(md_path, md)
+    _write_text(md_path, to_markdown(blocks))
     html_path = os.path.join(out_root, "REPORT.html")
-    _write_text(html_path, _to_html(md, out_root))
+    _write_text(html_path, to_html(blocks, out_root))
     return [md_path, html_path]
 
 
 def _write_text(path, text):
     with io.atomic_write(path) as tmp, open(tmp, "w") as f:
         f.write(text)
-
-
-def _to_html(md: str, out_root: str) -> str:
-    """Minimal Markdown → HTML (headings, tables, images inlined as data URIs)."""
-    out = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>Reproduction report</title>"
-           "<style>body{font-family:sans-serif;max-width:1000px;margin:auto}"
-           "table{border-collapse:collapse}td,th{border:1px solid #999;padding:3px 6px}"
-           "img{max-width:100%}</style></head><body>"]
-    in_table = False
-    for line in md.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if all(set(c) <= {"-"} for c in cells):
-                continue
-            if not in_table:
-                out.append("<table>")
-                in_table = True
-                out.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells) + "</tr>")
-            else:
-                out.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            out.append("</table>")
-            in_table = False
-        m = re.match(r"!\[(.*)\]\((.*)\)", line)
-        if m:
-            with open(os.path.join(out_root, m.group(2)), "rb") as f:
-                data = base64.b64encode(f.read()).decode()
-            out.append(f"<p><img alt='{html.escape(m.group(1))}' src='data:image/png;base64,{data}'></p>")
-        elif line.startswith("#"):
-            k = min(len(line) - len(line.lstrip("#")), 6)
-            out.append(f"<h{k}>{html.escape(line.lstrip('#').strip())}</h{k}>")
-        elif line.strip():
-            out.append(f"<p>{html.escape(line)}</p>")
-    if in_table:
-        out.append("</table>")
-    out.append("</body></html>")
-    return "\n".join(out)

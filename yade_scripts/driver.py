@@ -1,44 +1,41 @@
 """Driver behind ./run_all.sh: run every scenario's table for a level, then analyse,
 draw and report.  Plain Python (no YADE import): jobs are separate YADE processes.
 
-    /usr/bin/python3 -m yade_scripts.driver [--level L | --sweep] [--only NAME...] [--out DIR]
-                                            [-j N] [--redraw] [--force]
+    /usr/bin/python3 -m yade_scripts.driver [--level L | --sweep | --study NAME]
+        [--only NAME...] [--out DIR] [-j N] [--redraw] [--force] [--dry-run] [--store-study]
 
-``--sweep`` runs the speed-against-error tables ``<scenario>.sweep.table`` instead of
-a level's tables: every row carries its own ``level`` and ``sweep_role``; the run
-files go to ``OUT/sweep/<scenario>/runs/`` (apart from the level runs, whose folder
-``OUT/<scenario>/runs/`` the analyses read), and a complete level run with the same
-state_id and level is copied instead of rerun.  Every mode ends with the analyses,
-the speed-against-error summaries (``OUT/<scenario>/speed_error.json``) and the report.
+Scenarios are the modules of ``silolib/params/`` (nothing here names one).  A level's
+runs are the rows of ``yade_scripts/tables/<scenario>.<level>.table`` (a scenario
+without that table runs its level defaults once; a scenario without that level is
+skipped with a note).  ``--sweep`` runs the speed-against-error tables
+``<scenario>.sweep.table`` (each row at its own level; run files under
+``OUT/sweep/<scenario>/runs/``; a complete level run with the same state_id and level
+is copied instead of rerun).  ``--study NAME`` runs the table
+``<scenario>.<NAME>.table`` of every scenario whose analysis declares that study, then
+builds the study's summary (``--store-study`` keeps it in ``docs/studies/``).  Every
+mode ends with the analyses, the speed-against-error summaries and the report.
 
 Each job is one table row, started exactly as yade-batch starts it
 (``YADE_BATCH=table:line yade_noserver -n -x script``), so a table that runs here runs
-under yade-batch too.  Rows are validated (parameter names and ranges) before any
-job starts.  A run whose HDF5 file is complete is skipped unless --force.
+under yade-batch too.  Rows are validated (parameter names and ranges) before any job
+starts.  A run whose HDF5 file is complete is skipped unless --force.  Jobs start
+longest first by their measured cost (``docs/costs.json``).
 """
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import shutil
 import subprocess
 import sys
 import time
 
-from analysis import io
-from silolib.params import SCENARIOS, available_scenarios, params_for_level
-from silolib.tables import RUN_COLUMNS, read_sweep_table, read_table
+from analysis import costs, io
+from silolib.params import LEVELS, params_for_level, scenario_levels, scenarios
+from silolib.tables import RUN_COLUMNS, level_table, read_sweep_table, read_table, study_table, sweep_table
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = io.repo_root()
 LAUNCHER = os.path.join(REPO, "yade_scripts", "yade_noserver")
-TABLES = os.path.join(REPO, "yade_scripts", "tables")
-SWEEP_DIR = "sweep"   # OUT/sweep/<scenario>/runs/: the sweep's run files (the runner writes OUT/<scenario>/runs/)
-# Jobs start scenario by scenario in this order: the scenarios' quick runs from the longest to the
-# shortest (measured CPU s per run: soybean ~1 900-2 150, vibrating 85-310, 2D ~220, pea 16-275), so
-# the long runs start first and pea's many short runs fill both cores to the end.  Table order within
-# a scenario; a scenario not listed starts last.
-START_ORDER = ("soybean_silo", "vibrating_silo", "silo_bottoms_2d", "pea_silo")
 
 
 class Job:
@@ -47,11 +44,12 @@ class Job:
         self.params = params
         self.out = out
         self.description = description
-        self.path = os.path.join(out, scenario, "runs", f"{params.state_id}.h5")
-        self.log = os.path.join(out, scenario, "logs", f"{params.state_id}.log")
+        self.path = io.run_path(out, scenario, params.state_id)
+        self.log = io.log_path(out, scenario, params.state_id)
         self.proc = None
         self.t_start = self.t_end = None
         self.status = "waiting"
+        self.estimate_s, self.estimate_source = None, "not measured"
 
     @property
     def name(self):
@@ -59,28 +57,64 @@ class Job:
         return f"{self.scenario}:{self.params.state_id[:8]}{tag}"
 
 
-def plan_jobs(scenarios, level, out, force):
-    """Validate every table row and return the jobs (complete runs marked 'done')."""
+def _row_level(row, default):
+    """A row's level: its ``level`` column (or the legacy ``!SILO_LEVEL`` column), else ``default``."""
+    return row.get("level") or row.get("!SILO_LEVEL") or default
+
+
+def _jobs_of_table(scenario, table, out, level=None, force=False):
+    """Jobs of every row of ``table`` (each at ``level``, or at its own level column)."""
+    _, rows, numbers = read_table(table)
     jobs = []
-    for s in scenarios:
-        table = os.path.join(REPO, "yade_scripts", "tables", f"{s}.{level}.table")
+    for row, line in zip(rows, numbers):
+        phys = {k: v for k, v in row.items() if not k.startswith("!") and k not in RUN_COLUMNS}
+        row_level = _row_level(row, level)
+        if row_level is None:
+            raise ValueError(f"table {table}:{line}: no level column")
+        if level is not None and row_level != level:
+            raise ValueError(f"table {table}:{line}: level column {row_level!r} differs from --level {level}")
+        try:
+            params = params_for_level(scenario, row_level, phys)
+        except ValueError as e:
+            raise ValueError(f"table {table}:{line}: {e}") from None
+        job = Job(scenario, row_level, table, line, params, out, row.get("description", ""))
+        if not force and io.is_complete(job.path, scenario):
+            job.status = "done (stored)"
+        jobs.append(job)
+    return jobs
+
+
+def plan_jobs(names, level, out, force, notes=None):
+    """Validate every table row of ``level`` and return the jobs (complete runs marked
+    'done').  A scenario without ``level`` is skipped; ``notes`` collects why."""
+    jobs = []
+    for s in names:
+        if level not in scenario_levels(s):
+            if notes is not None:
+                notes.append(f"{s}: no {level} level defined (its levels: {', '.join(scenario_levels(s))}), skipped")
+            continue
+        table = level_table(s, level)
         if os.path.exists(table):
-            _, rows, numbers = read_table(table)
+            jobs += _jobs_of_table(s, table, out, level, force)
         else:
-            table, rows, numbers = None, [{}], [0]
-        for row, line in zip(rows, numbers):
-            phys = {k: v for k, v in row.items() if not k.startswith("!") and k not in RUN_COLUMNS}
-            if row.get("level", level) != level:
-                raise ValueError(f"table {table}:{line}: level column {row['level']!r} differs from --level {level}")
-            try:
-                params = params_for_level(s, level, phys)
-            except ValueError as e:
-                where = f"table {table}:{line}" if table else s
-                raise ValueError(f"{where}: {e}") from None
-            job = Job(s, level, table, line, params, out)
+            job = Job(s, level, None, 0, params_for_level(s, level, {}), out, f"{level} defaults")
             if not force and io.is_complete(job.path, s):
                 job.status = "done (stored)"
             jobs.append(job)
+    _refuse_duplicates(jobs)
+    return jobs
+
+
+def plan_study_jobs(names, study, out, force):
+    """Jobs of the table ``<scenario>.<study>.table`` of every scenario in ``names`` that has one."""
+    jobs = []
+    for s in names:
+        table = study_table(s, study)
+        if os.path.exists(table):
+            jobs += _jobs_of_table(s, table, out, None, force)
+    if not jobs:
+        raise ValueError(f"--study: no table yade_scripts/tables/<scenario>.{study}.table for "
+                         f"{', '.join(names)}")
     _refuse_duplicates(jobs)
     return jobs
 
@@ -92,20 +126,17 @@ def _refuse_duplicates(jobs):
         raise ValueError(f"tables: rows with identical parameters (same state_id): {sorted(dup)}")
 
 
-def sweep_table(scenario):
-    return os.path.join(TABLES, f"{scenario}.sweep.table")
-
-
-def plan_sweep_jobs(scenarios, out, force):
-    """Jobs of every scenario's sweep table (``<scenario>.sweep.table``), each row at its
-    own level, run files under ``OUT/sweep``.  Every row is validated before any job
-    starts; a scenario without a sweep table is skipped with a note."""
+def plan_sweep_jobs(names, out, force, notes=None):
+    """Jobs of every scenario's sweep table, each row at its own level, run files under
+    ``OUT/sweep``.  Every row is validated before any job starts; a scenario without a
+    sweep table is skipped with a note."""
     jobs = []
-    sweep_out = os.path.join(out, SWEEP_DIR)
-    for s in scenarios:
+    sweep_out = io.sweep_dir(out)
+    for s in names:
         table = sweep_table(s)
         if not os.path.exists(table):
-            print(f"[run_all] {s}: no sweep table ({os.path.relpath(table, REPO)}), skipped", flush=True)
+            if notes is not None:
+                notes.append(f"{s}: no sweep table ({os.path.relpath(table, REPO)}), skipped")
             continue
         for row in read_sweep_table(table):
             try:
@@ -125,7 +156,7 @@ def plan_sweep_jobs(scenarios, out, force):
 def reuse_level_run(job, out) -> bool:
     """Copy a complete level run of the same physics (state_id) and level from
     ``OUT/<scenario>/runs/`` to the sweep's run folder; True if done."""
-    src = os.path.join(out, job.scenario, "runs", os.path.basename(job.path))
+    src = io.run_path(out, job.scenario, job.params.state_id)
     try:
         rec = io.read_run(src, scenario=job.scenario)
     except io.RunFileError:
@@ -136,6 +167,20 @@ def reuse_level_run(job, out) -> bool:
     with io.atomic_write(job.path) as tmp:
         shutil.copyfile(src, tmp)
     return True
+
+
+def attach_estimates(jobs, stored=None):
+    """Each job's estimated CPU s from the measured costs (:mod:`analysis.costs`)."""
+    stored = costs.load_stored() if stored is None else stored
+    for j in jobs:
+        j.estimate_s, j.estimate_source = costs.estimate(stored, j.scenario, j.level, j.params.state_id)
+    return jobs
+
+
+def start_order(jobs):
+    """Jobs sorted longest estimate first (jobs without an estimate first: they may be
+    long); table order among equals."""
+    return sorted(jobs, key=lambda j: (j.estimate_s is not None, -(j.estimate_s or 0.0)))
 
 
 def start_job(job, force):
@@ -168,34 +213,42 @@ def _last_progress(job):
         return ""
 
 
-def start_rank(job):
-    """Position of ``job``'s scenario in :data:`START_ORDER` (unlisted scenarios last)."""
-    return START_ORDER.index(job.scenario) if job.scenario in START_ORDER else len(START_ORDER)
-
-
 def eta_text(todo, running, durations, n_parallel, now):
-    """Overall ETA [s] from the measured wall time of the finished runs, scenario by scenario:
-    a waiting or running job is estimated by the mean duration of its own scenario's finished
-    runs (the scenarios' runs differ by 10-100x); jobs of a scenario with no finished run yet
-    are counted and named, not guessed.  ``durations``: {scenario: [wall s, ...]}."""
-    mean = {s: sum(d) / len(d) for s, d in durations.items() if d}
-    if not mean:
-        return "ETA: after the first run finishes"
+    """Overall ETA [s]: each waiting or running job counts its estimate (measured cost of
+    its row or scenario, :func:`attach_estimates`) scaled by the measured/estimated ratio
+    of its scenario's finished runs; a scenario with no estimate and no finished run is
+    named, not guessed.  ``durations``: {scenario: [(wall s, estimate s or None), ...]}."""
+    measured = {}
+    for s, items in durations.items():
+        walls = [w for w, _ in items]
+        pairs = [(w, e) for w, e in items if e]
+        measured[s] = dict(mean=sum(walls) / len(walls),
+                           scale=(sum(w for w, _ in pairs) / sum(e for _, e in pairs)) if pairs else None)
+
+    def expected(j):
+        m = measured.get(j.scenario)
+        if j.estimate_s:
+            return j.estimate_s * (m["scale"] if m and m["scale"] else 1.0)
+        return m["mean"] if m else None
+
     unknown = {}
+    left = 0.0
     for j in list(todo) + list(running):
-        if j.scenario not in mean:
+        e = expected(j)
+        if e is None:
             unknown[j.scenario] = unknown.get(j.scenario, 0) + 1
-    left = sum(mean[j.scenario] for j in todo if j.scenario in mean) + \
-        sum(max(mean[j.scenario] - (now - j.t_start), 0.0) for j in running if j.scenario in mean)
+            continue
+        left += max(e - (now - j.t_start), 0.0) if j in running else e
+    if not left and unknown and not measured:
+        return "ETA: no measured cost for " + ", ".join(f"{n} {s} run(s)" for s, n in sorted(unknown.items()))
     text = f"ETA ~{left / max(n_parallel, 1):.0f} s"
     if unknown:
         text += " + " + ", ".join(f"{n} {s} run(s) not yet timed" for s, n in sorted(unknown.items()))
-    means = ", ".join(f"{s} {m:.0f} s" for s, m in sorted(mean.items()))
-    return f"{text} (mean wall per finished run: {means})"
+    return text
 
 
 def run_jobs(jobs, n_parallel, force, progress_s=15.0):
-    todo = sorted((j for j in jobs if j.status == "waiting"), key=start_rank)   # stable: table order kept
+    todo = start_order([j for j in jobs if j.status == "waiting"])
     running, failed = [], []
     durations = {}
     last = 0.0
@@ -213,7 +266,7 @@ def run_jobs(jobs, n_parallel, force, progress_s=15.0):
             running.remove(j)
             if rc == 0 and io.is_complete(j.path, j.scenario):
                 j.status = "done"
-                durations.setdefault(j.scenario, []).append(j.t_end - j.t_start)
+                durations.setdefault(j.scenario, []).append((j.t_end - j.t_start, j.estimate_s))
             else:
                 j.status = f"FAILED (exit {rc})"
                 failed.append(j)
@@ -232,38 +285,42 @@ def run_jobs(jobs, n_parallel, force, progress_s=15.0):
     return failed
 
 
-def analyse(scenarios, out, skip_without_runs=False):
-    """Run each scenario's analysis (summary.json + figures) and its speed-against-error
-    summary (from the sweep's stored runs, if any); returns failures.  With
-    ``skip_without_runs`` a scenario with no stored level run is skipped, not a failure
-    (``--sweep`` alone makes no level runs; ``--redraw`` draws what is stored)."""
-    from analysis import speed_error
-    from analysis.figures import common as common_figures
-    from analysis.figures import fractional as fractional_figures
-    errors = []
-    try:   # the fractional oscillator's solution family (seed 000, Fig. 3 shapes)
-        frac_dir = os.path.join(out, "fractional")
-        os.makedirs(frac_dir, exist_ok=True)
-        fractional_figures.draw_solution_family(frac_dir)
-    except Exception as e:
-        errors.append(f"fractional: {type(e).__name__}: {e}")
-    for s in scenarios:
-        try:
-            if skip_without_runs and not common_figures.completed_runs(out, s):
-                print(f"[run_all] {s}: no stored level run, level analysis skipped", flush=True)
+def dry_run_lines(jobs, n_parallel):
+    """What --dry-run prints: every run with its state and estimate, and the totals."""
+    lines = [f"{'scenario':<18} {'state_id':<16} {'level':<9} {'status':<24} {'est. CPU s':>10}  description / estimate from"]
+    todo_cpu, unknown = [], 0
+    for j in jobs:
+        est = "—" if j.estimate_s is None else f"{j.estimate_s:.0f}"
+        lines.append(f"{j.scenario:<18} {j.params.state_id:<16} {j.level:<9} {j.status:<24} {est:>10}  "
+                     f"{j.description or '—'} ({j.estimate_source})")
+        if j.status == "waiting":
+            if j.estimate_s is None:
+                unknown += 1
             else:
-                common_figures.draw_discharge_overview(out, s)
-                mod_name = f"analysis.{s}"
-                if importlib.util.find_spec(mod_name) is not None:
-                    importlib.import_module(mod_name).analyze(out)
+                todo_cpu.append(j.estimate_s)
+    wall = costs.wall_time(todo_cpu, n_parallel)
+    lines.append(f"{sum(1 for j in jobs if j.status == 'waiting')} run(s) to start: {sum(todo_cpu):.0f} CPU s "
+                 f"estimated, about {wall:.0f} s ({wall / 60:.1f} min) wall at -j {n_parallel}"
+                 + (f"; {unknown} run(s) with no measured cost, not in these totals" if unknown else ""))
+    return lines
+
+
+def analyse(names, out):
+    """Every scenario's analysis (summary.json + figures) and speed-against-error summary
+    (from the sweep's stored runs, else the stored measured summary); returns failures."""
+    from analysis import pipeline, speed_error
+    errors = []
+    for s in names:
+        try:
+            if pipeline.analyze_scenario(out, s) is None:
+                print(f"[run_all] {s}: no completed run stored, no summary", flush=True)
         except Exception as e:  # report and go on with the others
             errors.append(f"{s}: {type(e).__name__}: {e}")
             print(f"[run_all] analysis of {s} failed: {type(e).__name__}: {e}", flush=True)
-        table = sweep_table(s)
-        if not os.path.exists(table):
+        if not os.path.exists(sweep_table(s)):
             continue
         try:
-            res = speed_error.analyze(out, s, table, os.path.join(out, SWEEP_DIR))
+            res = speed_error.analyze(out, s)
             if res is not None:
                 print(f"[run_all] {s}: speed against error from {res['n_rows_run']} of {len(res['rows'])} "
                       f"sweep rows; front: {', '.join(res['front'])}", flush=True)
@@ -276,61 +333,110 @@ def analyse(scenarios, out, skip_without_runs=False):
     return errors
 
 
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "-C", REPO, "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="run_all.sh", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--level", default=None, choices=("smoke", "quick", "full"),
-                    help="resolution level (default quick)")
-    ap.add_argument("--sweep", action="store_true",
-                    help="run the speed-against-error tables <scenario>.sweep.table (rows carry their own level)")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--level", default=None, choices=LEVELS, help="resolution level (default quick)")
+    mode.add_argument("--sweep", action="store_true",
+                      help="run the speed-against-error tables <scenario>.sweep.table (rows carry their own level)")
+    mode.add_argument("--study", default=None, metavar="NAME",
+                      help="run the study tables <scenario>.NAME.table and build the study's summary")
     ap.add_argument("--only", nargs="+", metavar="NAME", default=None)
     ap.add_argument("--out", default=os.path.join(REPO, "results"))
     ap.add_argument("-j", type=int, default=2, dest="jobs")
     ap.add_argument("--redraw", action="store_true", help="figures and report from stored files only")
     ap.add_argument("--force", action="store_true", help="rerun runs whose file is complete")
+    ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
+    ap.add_argument("--store-study", action="store_true",
+                    help="with --study: keep the study's summary in docs/studies/ (measured copy for the report)")
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     if a.jobs < 1:
         ap.error("-j: must be >= 1")
-    if a.sweep and a.level:
-        ap.error("--level: not with --sweep (each sweep row has its own level column)")
     if a.sweep and a.redraw:
         ap.error("--sweep: not with --redraw (--redraw already redraws the sweeps from stored runs)")
+    if a.dry_run and a.redraw:
+        ap.error("--dry-run: not with --redraw (--redraw runs nothing already)")
+    if a.store_study and not a.study:
+        ap.error("--store-study: only with --study NAME")
     a.level = a.level or "quick"
-    known = available_scenarios()
+    known = scenarios()
     if a.only:
-        bad = [s for s in a.only if s not in SCENARIOS]
+        bad = [s for s in a.only if s not in known]
         if bad:
-            ap.error(f"--only: unknown scenario(s) {bad}; known: {sorted(SCENARIOS)}")
-        missing = [s for s in a.only if s not in known]
-        if missing:
-            ap.error(f"--only: scenario(s) {missing} not implemented in this checkout; available: {known}")
-        scenarios = a.only
+            ap.error(f"--only: unknown scenario(s) {bad}; known: {known}")
+        names = a.only
     else:
-        scenarios = known
-    try:
-        os.makedirs(out, exist_ok=True)
-        probe = io.atomic_path(os.path.join(out, ".write_test"))
-        os.unlink(probe)
-    except OSError as e:
-        print(f"error: --out: output folder {out} is not writable ({e.strerror})", file=sys.stderr)
-        return 2
+        names = known
+    if a.study:
+        from analysis import scenario as api
+        with_study = [s for s in names
+                      if a.study in getattr(api.analysis_module(s), "STUDIES", {})]
+        if not with_study:
+            ap.error(f"--study: no scenario of {names} declares a study {a.study!r}")
+        names = with_study
+    if not a.dry_run:
+        try:
+            os.makedirs(out, exist_ok=True)
+            probe = io.atomic_path(os.path.join(out, ".write_test"))
+            os.unlink(probe)
+        except OSError as e:
+            print(f"error: --out: output folder {out} is not writable ({e.strerror})", file=sys.stderr)
+            return 2
     t0 = time.time()
     failed = []
     if not a.redraw:
+        notes = []
         try:
-            jobs = (plan_sweep_jobs(scenarios, out, a.force) if a.sweep
-                    else plan_jobs(scenarios, a.level, out, a.force))
+            if a.sweep:
+                jobs = plan_sweep_jobs(names, out, a.force, notes)
+            elif a.study:
+                jobs = plan_study_jobs(names, a.study, out, a.force)
+            else:
+                jobs = plan_jobs(names, a.level, out, a.force, notes)
+            attach_estimates(jobs)
         except ValueError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        what = "sweep tables" if a.sweep else f"level {a.level}"
+        for n in notes:
+            print(f"[run_all] {n}", flush=True)
+        what = "sweep tables" if a.sweep else (f"study {a.study}" if a.study else f"level {a.level}")
+        if a.dry_run:
+            print(f"[run_all] dry run, {what}: nothing is started", flush=True)
+            print("\n".join(dry_run_lines(jobs, a.jobs)), flush=True)
+            return 0
+        todo = [j.estimate_s for j in jobs if j.status == "waiting" and j.estimate_s is not None]
         print(f"[run_all] {what}: {len(jobs)} runs in {', '.join(sorted({j.scenario for j in jobs})) or '—'}; "
-              f"{sum(j.status.startswith('done') for j in jobs)} already complete; -j {a.jobs}", flush=True)
+              f"{sum(j.status.startswith('done') for j in jobs)} already complete; -j {a.jobs}; estimated "
+              f"{sum(todo):.0f} CPU s, ~{costs.wall_time(todo, a.jobs):.0f} s wall from measured costs",
+              flush=True)
         failed = run_jobs(jobs, a.jobs, a.force)
-    errors = analyse(scenarios, out, skip_without_runs=a.sweep or a.redraw)
+    errors = []
+    if a.study:
+        from analysis import pipeline
+        for s in names:
+            try:
+                data = pipeline.build_study(out, s, a.study)
+                print(f"[run_all] {s}: study {a.study} from {len(data.get('runs', []))} run(s) -> "
+                      f"{io.study_path(out, s, a.study)}", flush=True)
+                if a.store_study:
+                    path = pipeline.store_study(out, s, a.study, time.strftime("%Y-%m-%d"), _commit())
+                    print(f"[run_all] {s}: study {a.study} stored in {os.path.relpath(path, REPO)}", flush=True)
+            except (ValueError, io.RunFileError) as e:
+                errors.append(f"{s} study {a.study}: {e}")
+                print(f"error: study {a.study} of {s}: {e}", file=sys.stderr)
+    errors += analyse(names, out)
     from analysis import report
     try:
-        paths = report.build_report(out, scenarios)
+        paths = report.build_report(out, names)
         print(f"[run_all] report: {', '.join(paths)}", flush=True)
     except (ValueError, io.RunFileError) as e:
         errors.append(f"report: {e}")
