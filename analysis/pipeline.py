@@ -78,7 +78,7 @@ def study_state_ids(scenario: str, name: str) -> list:
     _, rows, numbers = read_table(path)
     ids = []
     for row, line in zip(rows, numbers):
-        level = row.get("level") or row.get("!SILO_LEVEL")
+        level = row.get("level")
         if level is None:
             raise ValueError(f"table {path}:{line}: a study table needs a level column")
         phys = {k: v for k, v in row.items() if not k.startswith("!") and k not in RUN_COLUMNS}

@@ -8,9 +8,6 @@ smoke physics changed since (other state_ids) is skipped by name: regenerate its
 baseline only with a reason."""
 import json
 import os
-import subprocess
-import sys
-
 import pytest
 
 from tests.summary_compare import compare_trees
@@ -20,23 +17,14 @@ BASELINE = os.path.join(REPO, "tests", "data", "refactor_baseline")
 SCENARIOS = sorted(f.split(".")[0] for f in os.listdir(BASELINE) if f.endswith(".summary.json"))
 
 
-@pytest.fixture(scope="module")
-def smoke_out(tmp_path_factory):
-    out = tmp_path_factory.mktemp("smoke_all")
-    res = subprocess.run([sys.executable, "-m", "yade_scripts.driver", "--level", "smoke", "--out", str(out),
-                          "-j", "2", "--only"] + SCENARIOS, cwd=REPO, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    return out
-
-
 def _state_ids(summary):
     return sorted(c["state_id"] for c in summary.get("cases", []) if "state_id" in c)
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_every_number_unchanged_by_the_refactor(smoke_out, scenario):
+def test_every_number_unchanged_by_the_refactor(smoke_results, scenario):
     old = json.load(open(os.path.join(BASELINE, f"{scenario}.summary.json")))
-    new = json.load(open(smoke_out / scenario / "summary.json"))
+    new = json.load(open(smoke_results / scenario / "summary.json"))
     if _state_ids(old) != _state_ids(new):
         pytest.skip(f"{scenario}: smoke physics changed since the baseline (state_ids {_state_ids(old)} -> "
                     f"{_state_ids(new)}); nothing to compare")

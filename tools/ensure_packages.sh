@@ -1,8 +1,13 @@
 #!/bin/bash
 # Install the Debian packages this project needs (as root), or print the exact
-# command and stop (exit 1) when not root.  Used by run_all.sh and run_tests.sh.
+# command and stop (exit 1) when not root.  Used by run_all.sh and (with --tests)
+# run_tests.sh.
 # python3-mpmath: extended-precision reference of the fractional solver's tests.
-PKGS="yade python3-numpy python3-scipy python3-matplotlib python3-h5py python3-pytest python3-mpmath"
+# chromium (tests only): renders REPORT.html in a real browser.
+PKGS="yade python3-numpy python3-scipy python3-matplotlib python3-h5py"
+if [ "${1:-}" = "--tests" ]; then
+  PKGS="$PKGS python3-pytest python3-mpmath chromium"
+fi
 missing=""
 for p in $PKGS; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

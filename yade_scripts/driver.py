@@ -58,8 +58,8 @@ class Job:
 
 
 def _row_level(row, default):
-    """A row's level: its ``level`` column (or the legacy ``!SILO_LEVEL`` column), else ``default``."""
-    return row.get("level") or row.get("!SILO_LEVEL") or default
+    """A row's level: its ``level`` column, else ``default``."""
+    return row.get("level") or default
 
 
 def _jobs_of_table(scenario, table, out, level=None, force=False):

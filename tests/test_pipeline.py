@@ -1,0 +1,118 @@
+"""The generic floor: paper values and the tolerance policy, report rows, measured
+costs and the driver's start order, dry run and ETA (known answers, no YADE)."""
+import os
+import subprocess
+import sys
+from types import SimpleNamespace as NS
+
+import pytest
+
+from analysis import costs, paper
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+# ---- paper values and the tolerance policy ------------------------------------------------
+def test_paper_value_uses_the_papers_uncertainty():
+    v = paper.PaperValue(0.88, "s", "seed 000, Sec. 3", uncertainty=0.04)
+    assert v.band == pytest.approx(0.04)
+    assert v.verdict(0.92) == paper.REPRODUCED and v.verdict(0.9201) == paper.NOT_REPRODUCED
+    assert v.verdict(None) == paper.NOT_REPRODUCED and v.verdict(float("nan")) == paper.NOT_REPRODUCED
+    assert "paper's uncertainty" in v.tolerance_text()
+
+
+def test_tolerance_needs_a_reason_and_a_wide_reason_above_25_percent():
+    with pytest.raises(ValueError, match="written reason"):
+        paper.PaperValue(1.0, "1", "seed", tolerance_rel=0.1)
+    with pytest.raises(ValueError, match="wider than"):
+        paper.PaperValue(38.0, "1/s", "seed 003, Sec. IV", tolerance_rel=0.5, reason="estimate")
+    v = paper.PaperValue(38.0, "1/s", "seed 003, Sec. IV", tolerance_rel=0.5, reason="estimate",
+                         wide_reason="the paper's number is an order-of-magnitude estimate")
+    assert v.verdict(20.0) == paper.REPRODUCED and v.verdict(18.0) == paper.NOT_REPRODUCED
+    assert "wider than ±25 %" in v.tolerance_text()
+    with pytest.raises(ValueError, match="exactly one"):
+        paper.PaperValue(1.0, "1", "seed", uncertainty=0.1, tolerance=0.1)
+    with pytest.raises(ValueError, match="source"):
+        paper.PaperValue(1.0, "1", "", uncertainty=0.1)
+
+
+def test_range_claim_and_rows():
+    r = paper.PaperRange(0.25, 1.0, "1", "seed 000, Fig. 5")
+    assert r.verdict(0.25) == paper.REPRODUCED and r.verdict(0.1) == paper.NOT_REPRODUCED
+    row = paper.row("threshold", r, 0.1, headline="threshold")
+    assert row["verdict"] == paper.NOT_REPRODUCED and row["difference"] == pytest.approx(-0.15)
+    c = paper.PaperClaim("flat bottom fastest", "seed 002, Fig. 3", "flat rate > others by more than the spread")
+    assert paper.row("order", c, "flat > hopper", holds=True)["verdict"] == paper.REPRODUCED
+    assert paper.row("order", c, "n/a", holds=None)["verdict"] == paper.NOT_REPRODUCED
+    unres = paper.row("tube ratio", paper.PaperValue(1.38, "1", "seed 001", uncertainty=0.1), 0.89,
+                      resolved=False, not_resolved_why="tube bore 3.1 grains at x2.5")
+    assert unres["verdict"] == paper.NOT_RESOLVED and unres["verdict_if_resolved"] == paper.NOT_REPRODUCED
+    with pytest.raises(ValueError, match="not_resolved_why"):
+        paper.row("x", None, 1.0, resolved=False)
+    assert paper.row("x", None, 1.0)["verdict"] == paper.NO_PAPER_VALUE
+    with pytest.raises(ValueError, match="verdict"):
+        paper.check_rows([dict(row, verdict="fine")], "here")
+    with pytest.raises(ValueError, match="lacks"):
+        paper.check_rows([{"quantity": "x"}], "here")
+
+
+# ---- costs, start order, dry run, ETA ----------------------------------------------------------
+def test_wall_time_longest_first_known_answer():
+    assert costs.wall_time([], 2) == 0.0
+    assert costs.wall_time([10, 10, 10], 2) == 20.0
+    assert costs.wall_time([7, 5, 4, 3, 1], 2) == 10.0     # 7+3 / 5+4+1
+    with pytest.raises(ValueError, match="n_parallel"):
+        costs.wall_time([1], 0)
+
+
+def test_estimate_falls_back_to_the_scenario_mean_then_unknown():
+    stored = {"a": {"id1": dict(level="quick", cpu_time_s=100.0), "id2": dict(level="quick", cpu_time_s=300.0),
+                    "id3": dict(level="smoke", cpu_time_s=1.0)}}
+    assert costs.estimate(stored, "a", "quick", "id1")[0] == 100.0
+    est, why = costs.estimate(stored, "a", "quick", "other")
+    assert est == 200.0 and "mean of 2" in why
+    assert costs.estimate(stored, "a", "full", "id1") == (None, "not measured")
+    assert costs.estimate(stored, "b", "quick", "x") == (None, "not measured")
+
+
+def test_stored_costs_load_and_cover_every_smoke_row():
+    from silolib.params import scenarios
+    from yade_scripts import driver
+    stored = costs.load_stored()
+    jobs = driver.attach_estimates(driver.plan_jobs(scenarios(), "smoke", "/nonexistent", False), stored)
+    assert jobs and all(j.estimate_s is not None for j in jobs)
+
+
+def _job(s, est):
+    return NS(scenario=s, estimate_s=est, t_start=0.0)
+
+
+def test_start_order_longest_estimate_first_unknown_first():
+    from yade_scripts import driver
+    jobs = [_job("p", 10.0), _job("s", 2000.0), _job("x", None), _job("v", 135.0), _job("p", 80.0)]
+    order = driver.start_order(jobs)
+    assert [j.estimate_s for j in order] == [None, 2000.0, 135.0, 80.0, 10.0]
+
+
+def test_eta_from_estimates_then_scaled_by_measured_runs():
+    from yade_scripts import driver
+    todo = [_job("p", 10.0), _job("p", 30.0), _job("u", None)]
+    running = [NS(scenario="s", estimate_s=500.0, t_start=100.0)]
+    # before any run finished: (10 + 30 + (500 - 200 elapsed)) / 2 = 170 s; u is named
+    text = driver.eta_text(todo, running, {}, 2, now=300.0)
+    assert text.startswith("ETA ~170 s + 1 u run(s) not yet timed")
+    # p's finished runs took twice their estimate: p counts 2 x (10 + 30) = 80 -> (80 + 300) / 2 = 190
+    text = driver.eta_text(todo, running, {"p": [(40.0, 20.0)]}, 2, now=300.0)
+    assert text.startswith("ETA ~190 s")
+    assert driver.eta_text([_job("u", None)], [], {}, 2, 0.0).startswith("ETA: no measured cost for 1 u")
+
+
+def test_dry_run_lists_runs_and_refuses_contradictions(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "yade_scripts.driver", "--dry-run", "--level", "smoke",
+                          "--out", str(tmp_path / "never")], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert "run(s) to start" in res.stdout and "wall at -j 2" in res.stdout
+    assert not (tmp_path / "never").exists()          # a dry run writes nothing
+    bad = subprocess.run([sys.executable, "-m", "yade_scripts.driver", "--dry-run", "--redraw"], cwd=REPO,
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--dry-run" in bad.stderr
