@@ -1,14 +1,18 @@
 """pea_silo analysis: emptying times, bed height h(t), fractional-oscillator fits,
-blockage and the early-warning test of seed 000 (Blaszczyk, Kotela & Leszczynski).
+blockage and the early-warning test of seed 000 (Blaszczyk, Kotela & Leszczynski,
+/work/shared/seeds/000_*).
 
-``analyze(out_root)`` reads every completed run file ``out_root/pea_silo/runs/*.h5``,
-computes the headline numbers with the pure functions below and writes
-``out_root/pea_silo/summary.json`` (keys of project issue 4) plus the figures.
+The scenario interface (:mod:`analysis.scenario`): :data:`PAPER`, :data:`HEADLINES`,
+:func:`analyze_run` (one run record -> one flat dict) and :func:`summarize` (every
+case -> the numbers of ``summary.json`` and the report rows).  Pure code: the results
+folder is read and written by :mod:`analysis.pipeline`, the figures are drawn by
+:mod:`analysis.figures.pea_silo` (which recomputes h(t) with :func:`height_record`).
 
 Definitions (stated wherever a number is reported)
 --------------------------------------------------
 * t = 0 is the opening of the outlet.
-* m(t) [kg]: mass of the grains that have fallen 2 d below the outlet plane.
+* m(t) [kg]: mass of the grains that have crossed the outlet plane
+  (``exit_cross_time``; older files only have the removal time 2 d below it).
 * T_d [s]: time at which 99 % of the bed mass has left
   (:func:`analysis.discharge.emptying_time`).
 * h(t) [m]: equivalent bed height from the mass still in the silo at constant bulk
@@ -26,14 +30,16 @@ Definitions (stated wherever a number is reported)
 """
 from __future__ import annotations
 
-import glob
 import json
 import math
 import os
 
 import numpy as np
 
-from . import discharge, fractional, io
+from analysis import discharge, fractional
+from analysis.paper import PaperClaim, PaperRange, PaperValue, row
+from analysis.scenario import Headline, Summary
+from silolib.params.pea_silo import PeaSiloParams
 
 SCENARIO = "pea_silo"
 EMPTY_FRACTION = 0.99          # T_d: this fraction of the bed mass has left
@@ -41,20 +47,90 @@ H_EMPTY_FRACTION = 0.01        # T_h: h(t) first below this fraction of h_bed
 N_FIT_SAMPLES = 200            # samples of h(t) used in a fit
 EARLY_FRACTIONS = (0.2, 0.3, 0.5)
 HOLDUP_MAX_FRACTION = 0.05     # a stopped flow with at most this mass fraction left is "emptied with hold-up"
-
-#: Paper values (seed 000): experiment T_d = 0.88 ± 0.04 s; DEM/fit emptying times
-#: of the wet cases and the end points of the (α, λ) trend (section 4).
-PAPER = dict(T_d=0.88, T_d_err=0.04, T_by_c={0.1: 25.34, 0.25: 31.31},
-             alpha_mass_flow=1.0, lam_mass_flow=0.0,
-             alpha_blockade=fractional.BLOCKADE_ALPHA, lam_blockade=fractional.BLOCKADE_LAMBDA)
-T_D_TOLERANCE = 0.10           # the issue's acceptance band on T_d (relative)
 LAMBDA_POSITIVE = 0.1          # a fitted λ counts as "> 0" above this (dry fits sit at the bound 0)
-PAPER_BLOCKADE_BRACKET = (0.25, 1.0)   # c/c_max: the paper's DEM empties at 0.25, blocks at 1
+
+# --------------------------------------------------------------------------------------
+# paper values (seed 000) and their tolerances
+# --------------------------------------------------------------------------------------
+SEED = "seed 000"
+
+#: α tolerance: how much α moves with the definition of h(t) alone (measured on the same
+#: runs: hopper-corrected height 0.72 against mass-proportional height ≈ 0.80 at quick,
+#: 0.655 against 0.771 at smoke; docs/pea_silo.md "Reading of the results").  The paper's
+#: h(t) is read from camera images, ours from the mass: a difference below this is not
+#: a difference of the flow.
+ALPHA_TOLERANCE = 0.1
+ALPHA_TOLERANCE_REASON = ("the paper gives no uncertainty; α moves by 0.08–0.12 with the definition of "
+                          "h(t) alone (hopper-corrected vs mass-proportional height of the same runs, "
+                          "docs/pea_silo.md)")
+#: λ tolerance: 2x the largest standard error of a fitted λ on our records that flowed
+#: and then blocked (0.21, quick level, docs/pea_silo.md per-run table).
+LAMBDA_TOLERANCE = 2 * 0.21
+LAMBDA_TOLERANCE_REASON = ("the paper gives no uncertainty; 2x the largest standard error of a fitted λ on "
+                           "our records that flowed and then blocked (0.21, quick, docs/pea_silo.md)")
+#: wet emptying times: 2x the seed-to-seed spread of the wet T measured at quick level
+#: (±12 % at 0.06 c_max, docs/pea_silo.md "Speed against error").
+WET_T_TOLERANCE_REL = 2 * 0.12
+WET_T_TOLERANCE_REASON = ("the paper's T is DEM + fit with no uncertainty; 2x our seed-to-seed spread of the "
+                          "wet emptying time (±12 % at 0.06 c_max, quick, docs/pea_silo.md)")
+
+PAPER = {
+    "T_d": PaperValue(0.88, "s", f"{SEED}, Sec. 2 (experiment, dry pea, h_bed = 0.21 m, Fig. 2a)",
+                      uncertainty=0.04),
+    "T_at_0.1_cmax": PaperValue(25.34, "s", f"{SEED}, Sec. 4 (T ∈ {{0.88; 25.34; 31.31}}, Fig. 3b: "
+                                "c = 0.1 c_max, DEM)", tolerance_rel=WET_T_TOLERANCE_REL,
+                                reason=WET_T_TOLERANCE_REASON),
+    "T_at_0.25_cmax": PaperValue(31.31, "s", f"{SEED}, Sec. 4 (T ∈ {{0.88; 25.34; 31.31}}, Fig. 3c: "
+                                 "c = 0.25 c_max, DEM)", tolerance_rel=WET_T_TOLERANCE_REL,
+                                 reason=WET_T_TOLERANCE_REASON),
+    "mass_flow_alpha_lambda": PaperClaim(
+        "α → 1, λ → 0 (mass flow)", f"{SEED}, Sec. 4 (Fig. 3a, c = 0)",
+        f"mean fitted α ≥ 1 − {ALPHA_TOLERANCE:g} and mean λ ≤ {LAMBDA_TOLERANCE:g} over the dry runs "
+        f"(α: {ALPHA_TOLERANCE_REASON}; λ: {LAMBDA_TOLERANCE_REASON})"),
+    "irregular_alpha_lambda": PaperClaim(
+        "α < 1, λ > 0, between the end points (irregular flow)", f"{SEED}, Sec. 4 (Fig. 3b, 3c)",
+        f"mean fitted α < 1 and mean λ > {LAMBDA_POSITIVE:g} over the runs of that c (λ counts as > 0 above "
+        f"{LAMBDA_POSITIVE:g}: the fits of runs that empty sit at the fitter's bound 0)"),
+    "alpha_blockade": PaperValue(fractional.BLOCKADE_ALPHA, "1", f"{SEED}, Sec. 4 (blockade, Fig. 3d)",
+                                 tolerance=ALPHA_TOLERANCE, reason=ALPHA_TOLERANCE_REASON),
+    "lambda_blockade": PaperValue(fractional.BLOCKADE_LAMBDA, "1", f"{SEED}, Sec. 4 (blockade, Fig. 3d)",
+                                  tolerance=LAMBDA_TOLERANCE, reason=LAMBDA_TOLERANCE_REASON),
+    "blockade_bracket": PaperRange(0.25, 1.0, "c/c_max", f"{SEED}, Sec. 4 (0.25 c_max empties in 31.31 s, "
+                                   "Fig. 3c; c_max blocks, Fig. 3d)",
+                                   reason="ours: the middle of our bracket (largest c at which every seed "
+                                          "emptied, smallest c above it at which every seed blocked)"),
+    "blockade_at_cmax": PaperClaim("wet peas at c_max block: an arch at the bottom of the hopper",
+                                   f"{SEED}, Sec. 2 (experiment) and Sec. 4 (DEM, Fig. 3d)",
+                                   "every run at c = c_max blocked"),
+}
+
+#: c/c_max of the paper's intermediate (irregular-flow) cases and their PAPER keys
+#: (seed 000, Fig. 3b and 3c)
+PAPER_WET_CASES = ((0.1, "T_at_0.1_cmax"), (0.25, "T_at_0.25_cmax"))
+#: c/c_max of the paper's blockade case (c = c_max, Fig. 3d)
+C_MAX = PAPER["blockade_bracket"].hi
+
+HEADLINES = (
+    Headline("emptying_time_s", "emptying time T_d", "s"),
+    Headline("flow_rate_kg_per_s", "mass flow rate", "kg/s"),
+    Headline("alpha", "fractional order alpha (fit)", "1"),
+)
+
+#: the keys of every case listed in summary.json's ``cases``
+CASE_KEYS = ("c_over_cmax", "seed", "blocked", "emptying_time_s", "alpha", "lam", "alpha_se", "lam_se",
+             "height_emptying_time_s", "record", "regime", "record_length_s", "discharged_fraction",
+             "n_grains", "arch_ids", "cpu_time_s", "particle_steps_per_s", "silo_depth_m", "state_id",
+             "beverloo_C", "alpha_mass_height", "lam_mass_height", "flow_rate_kg_per_s", "outcome")
 
 
 # --------------------------------------------------------------------------------------
 # pure functions
 # --------------------------------------------------------------------------------------
+def is_dry(case) -> bool:
+    """A dry run: no capillary cohesion (c = 0)."""
+    return case["c_over_cmax"] <= 0.0
+
+
 def discharge_curve(exit_time, exit_mass, t_open, t_end, n=N_FIT_SAMPLES * 2):
     """Discharged mass on a uniform grid.
 
@@ -132,6 +208,19 @@ def fit_record(t, h, kind, T=None):
         return None
 
 
+def fitted_curve(alpha, lam, record, h_bed_fit_over_h0=1.0, h_plateau_over_h0=0.0, n=300):
+    """The fitted oscillator h(t*)/h0 on t* = t/T ∈ [0, 1] from a case's fit numbers.
+
+    A blocked record's curve runs from h_bed to its plateau; the others from h_bed to 0.
+    Returns (t_star, h_over_h0) or None when α or λ is missing.
+    """
+    if alpha is None or lam is None or not (math.isfinite(alpha) and math.isfinite(lam)):
+        return None
+    tf, hf = fractional.solve_oscillator(min(max(alpha, 1e-3), 1.0), max(lam, 0.0), n, T=1.0, h_bed=1.0)
+    hp = h_plateau_over_h0 if record == "blocked" else 0.0
+    return tf, hp + (h_bed_fit_over_h0 - hp) * hf
+
+
 def early_warning(t, h, t_end, fractions=EARLY_FRACTIONS):
     """Refit the first ``fractions`` of a record (as truncated records) and label each
     with :func:`analysis.fractional.blockade_proximity`.
@@ -144,19 +233,19 @@ def early_warning(t, h, t_end, fractions=EARLY_FRACTIONS):
     h = np.asarray(h, float)
     for f in fractions:
         sel = t <= f * t_end
-        row = dict(fraction=f, alpha=None, lam=None, proximity=None, proximity_se=None, regime=None,
-                   note="")
+        item = dict(fraction=f, alpha=None, lam=None, proximity=None, proximity_se=None, regime=None,
+                    note="")
         if sel.sum() >= 5 and h[sel][-1] >= h[0]:
             # nothing has left yet: no fit possible; an outlet that has not flowed at all
             # is labelled blockade (the outcome it predicts trivially)
-            row.update(regime="blockade", note="no outflow in the partial record")
+            item.update(regime="blockade", note="no outflow in the partial record")
         elif sel.sum() >= 5:
             fit = fit_record(t[sel], h[sel], "truncated")
             if fit is not None and math.isfinite(fit.alpha) and math.isfinite(fit.lam):
                 p = _proximity(fit)
-                row.update(alpha=fit.alpha, lam=fit.lam, proximity=p.value, proximity_se=p.se,
-                           regime=p.regime)
-        out.append(row)
+                item.update(alpha=fit.alpha, lam=fit.lam, proximity=p.value, proximity_se=p.se,
+                            regime=p.regime)
+        out.append(item)
     return out
 
 
@@ -179,7 +268,7 @@ def hits_and_misses(cases):
     for f in EARLY_FRACTIONS:
         hit = miss = agree = n_full = trivial = 0
         for c in cases:
-            if c["c_over_cmax"] <= 0:
+            if is_dry(c):
                 continue
             ew = [e for e in c["early_warning"] if e["fraction"] == f]
             if ew and ew[0].get("note"):
@@ -199,203 +288,6 @@ def hits_and_misses(cases):
         table.append(dict(fraction=f, hits=hit, misses=miss, agrees_with_full_fit=agree,
                           n_with_full_fit=n_full, no_outflow_yet=trivial))
     return table
-
-
-# --------------------------------------------------------------------------------------
-# one run
-# --------------------------------------------------------------------------------------
-def _params(rec):
-    from silolib.params.pea_silo import PeaSiloParams
-    return PeaSiloParams.from_table_row({k: v for k, v in rec.params.items()})
-
-
-def analyze_run(rec):
-    """Headline numbers of one run record (dict), plus the arrays figures need."""
-    p = _params(rec)
-    a = rec.attrs
-    bed_mass = float(a["bed_mass_kg"])
-    t_open = float(a["outlet_open_time_s"])
-    # m(t) counts a grain when it crossed the outlet plane (exit_cross_time, newer
-    # files); older files only have the removal time 2 d below the outlet
-    key = "exit_cross_time" if "exit_cross_time" in rec.fields else "exit_time"
-    exit_t = np.asarray(rec.fields[key].data, float)
-    exit_m = np.asarray(rec.fields["exit_mass"].data, float)
-    te, me = discharge.cumulative_discharge(exit_t, exit_m, t_open)
-    T_d = discharge.emptying_time(te, me, bed_mass, EMPTY_FRACTION)
-    t_rec_end = _record_end(rec, exit_t) - t_open
-    blocked = bool(a.get("blocked", False)) and not math.isfinite(T_d)
-    kind = record_kind(T_d, blocked)
-    t_end = T_d if kind == "complete" else t_rec_end
-    t, m = discharge_curve(exit_t, exit_m, t_open, t_end)
-    h = bed_height(m, bed_mass, p.bed_height_m, p.bed_cross_section_m2)
-    t_full, m_full = discharge_curve(exit_t, exit_m, t_open, t_rec_end, n=4 * N_FIT_SAMPLES)
-    T_h = height_emptying_time(t_full, bed_height(m_full, bed_mass, p.bed_height_m, p.bed_cross_section_m2),
-                               p.bed_height_m)
-    # second definition (sensitivity of the fit to the hopper): mass-proportional height
-    h_mass = p.bed_height_m * (1.0 - m / bed_mass)
-    fit_mass = fit_record(t, h_mass, kind, T=T_d if kind == "complete" else None)
-    beverloo_C = (discharge.beverloo_slot_discharge_coefficient(T_d, p.bed_cross_section_m2(), p.outlet_width_m,
-                                                                p.grain_diameter_m)
-                  if kind == "complete" and p.cohesion_over_cmax == 0 else None)
-    try:
-        rate = discharge.mass_flow_rate(te, me, bed_mass).rate_kg_per_s
-    except ValueError:
-        rate = float("nan")
-    fit = fit_record(t, h, kind, T=T_d if kind == "complete" else None)
-    result = outcome(kind, 1.0 - float(me[-1] / bed_mass))
-    if result == "emptied_holdup":
-        # the outflow ended (last grain out); the hold-up stays on the walls
-        T_d = float(te[-1])
-    blocked = result == "blocked"
-    regime = _proximity(fit).regime if fit is not None else None
-    out = dict(state_id=rec.state_id, c_over_cmax=p.cohesion_over_cmax, seed=p.seed,
-               silo_depth_m=p.silo_depth_m, friction_wall=p.friction_wall,
-               friction_grain=p.friction_grain, young_modulus_Pa=p.young_modulus_Pa,
-               timestep_fraction=p.timestep_fraction, bed_height_m=p.bed_height_m,
-               n_grains=int(a["n_grains_bed"]), bed_mass_kg=bed_mass, record=kind,
-               blocked=blocked, outcome=result,
-               emptying_time_s=T_d if result in ("emptied", "emptied_holdup") else None,
-               height_emptying_time_s=T_h if math.isfinite(T_h) else None,
-               record_length_s=t_end, discharged_fraction=float(me[-1] / bed_mass),
-               flow_rate_kg_per_s=rate if math.isfinite(rate) else None,
-               alpha=None, lam=None, alpha_se=None, lam_se=None, fit_T_s=None, fit_rms_m=None,
-               regime=regime, n_arch_grains=int(len(rec.fields["arch_ids"].data)) if "arch_ids" in rec.fields else None,
-               arch_ids=[int(i) for i in rec.fields["arch_ids"].data] if blocked and "arch_ids" in rec.fields else [],
-               cpu_time_s=float(a["cpu_time_s"]), particle_steps=int(a["particle_steps"]),
-               particle_steps_per_s=float(a["particle_steps_per_s"]), level=rec.settings.get("level"),
-               blocked_window_s=a.get("blocked_window_s"))
-    if fit is not None:
-        out.update(alpha=_nan_none(fit.alpha), lam=_nan_none(fit.lam), alpha_se=_nan_none(fit.alpha_se),
-                   lam_se=_nan_none(fit.lam_se), fit_T_s=_nan_none(fit.T), fit_rms_m=_nan_none(fit.residual_rms))
-    out.update(beverloo_C=beverloo_C,
-               alpha_mass_height=_nan_none(fit_mass.alpha) if fit_mass else None,
-               lam_mass_height=_nan_none(fit_mass.lam) if fit_mass else None)
-    out["early_warning"] = early_warning(t, h, t_end) if p.cohesion_over_cmax > 0 else []
-    arrays = dict(t=t, m=m, h=h, fit=fit)
-    return out, arrays
-
-
-def _record_end(rec, exit_t):
-    """End [s, simulated time] of the discharge: end of the 'discharge' phase (run
-    attrs), else the last sample or exit."""
-    ends = [float(rec.time[-1])] + ([float(np.max(exit_t))] if len(exit_t) else [])
-    phases = rec.attrs.get("phases", []) or []
-    if isinstance(phases, str):
-        phases = json.loads(phases)
-    for ph in phases:
-        if isinstance(ph, dict) and ph.get("name") == "discharge":
-            ends.append(float(ph["t_end_s"]))
-    return max(ends)
-
-
-def _nan_none(x):
-    return float(x) if x is not None and math.isfinite(x) else None
-
-
-def run_table(paths):
-    """Flat headline rows (no arrays) of the run files ``paths`` (benchmarks)."""
-    rows = []
-    for path in paths:
-        try:
-            rec = io.read_run(path, scenario=SCENARIO)
-        except io.RunFileError:
-            continue
-        r, _ = analyze_run(rec)
-        rows.append({k: (np.nan if v is None else v) for k, v in r.items()
-                     if isinstance(v, (int, float, bool, str)) or v is None})
-    return rows
-
-
-# --------------------------------------------------------------------------------------
-# summary
-# --------------------------------------------------------------------------------------
-def _row(quantity, paper, ours, difference, tolerance, verdict):
-    return dict(quantity=quantity, paper=paper, ours=ours, difference=difference,
-                tolerance=tolerance, verdict=verdict)
-
-
-def _fmt(x, spec=".3g"):
-    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
-
-
-def report_rows(cases):
-    """Paper-versus-ours rows of the summary."""
-    rows = []
-    dry = [c for c in cases if c["c_over_cmax"] == 0 and c["emptying_time_s"] is not None]
-    if dry:
-        td = np.array([c["emptying_time_s"] for c in dry])
-        mean = float(td.mean())
-        rel = mean / PAPER["T_d"] - 1
-        rows.append(_row("dry emptying time T_d (99 % of the mass) [s]",
-                         f"{PAPER['T_d']} ± {PAPER['T_d_err']}",
-                         f"{mean:.3f} ± {td.std(ddof=1) if len(td) > 1 else 0:.3f} ({len(td)} runs)",
-                         f"{100 * rel:+.1f} %", "±10 %",
-                         "reproduced" if abs(rel) <= T_D_TOLERANCE else "not reproduced"))
-        cs = [c["beverloo_C"] for c in dry if c.get("beverloo_C") is not None]
-        if cs:
-            from silolib.params.pea_silo import PeaSiloParams
-            q = PeaSiloParams()
-            C_paper = discharge.beverloo_slot_discharge_coefficient(PAPER["T_d"], q.bed_cross_section_m2(),
-                                                                    q.outlet_width_m, q.grain_diameter_m)
-            rows.append(_row("Beverloo slot coefficient C implied by T_d (k = 1.5; bed 0.21 m, W = 0.073 m)",
-                             round(C_paper, 3), round(float(np.mean(cs)), 3),
-                             f"{100 * (np.mean(cs) / C_paper - 1):+.0f} %", "C of order 1 (typical)",
-                             "no paper value"))
-    for c_rel, T_paper in PAPER["T_by_c"].items():
-        sel = [c for c in cases if abs(c["c_over_cmax"] - c_rel) < 1e-9]
-        if not sel:
-            continue
-        done = [c["emptying_time_s"] for c in sel if c["emptying_time_s"] is not None]
-        nb = sum(c["blocked"] for c in sel)
-        capped = [c["record_length_s"] for c in sel if c["record"] == "truncated"]
-        ours = (f"{np.mean(done):.2f} s (range {min(done):.2f}–{max(done):.2f}, {len(done)} emptied)" if done else "none emptied")
-        ours += f"; {nb}/{len(sel)} blocked"
-        if capped:
-            ours += f"; {len(capped)} still flowing at the cap {max(capped):.1f} s"
-        diff = f"{100 * (np.mean(done) / T_paper - 1):+.0f} %" if done else "n/a"
-        rows.append(_row(f"emptying time at c = {c_rel} c_max [s]", T_paper, ours, diff,
-                         "same order (paper: DEM + fit, no error bar)",
-                         ("reproduced" if done and 0.5 <= np.mean(done) / T_paper <= 2 else "not reproduced")))
-    by_c = {}
-    for c in cases:
-        by_c.setdefault(c["c_over_cmax"], []).append(c)
-    for c_rel in sorted(by_c):
-        fits = [c for c in by_c[c_rel] if c["alpha"] is not None and c["lam"] is not None]
-        if not fits:
-            continue
-        al = np.mean([c["alpha"] for c in fits])
-        la = np.mean([c["lam"] for c in fits])
-        if c_rel == 0:
-            paper = "α → 1, λ → 0 (mass flow)"
-            ok = al >= 0.9 and la <= 0.5
-        elif c_rel >= 1:
-            paper = "α = 0.58, λ = 2.1 (blockade)"
-            ok = abs(al - PAPER["alpha_blockade"]) <= 0.15 and abs(la - PAPER["lam_blockade"]) <= 1.0
-        else:
-            paper = "α < 1, λ > 0, between the end points"
-            ok = al < 1.0 and la > LAMBDA_POSITIVE
-        rows.append(_row(f"fitted α, λ at c = {c_rel} c_max", paper,
-                         f"α = {al:.3f}, λ = {la:.3f} ({len(fits)} fits)", "see table figure",
-                         "trend", "reproduced" if ok else "not reproduced"))
-    thr = blockade_threshold(cases)
-    if thr is not None:
-        lo, hi = thr
-        paper_lo, paper_hi = PAPER_BLOCKADE_BRACKET
-        ours = (f"between {lo:g} and {hi:g} c_max" if lo is not None and hi is not None
-                else (f"above {lo:g} c_max (no c blocked every run)" if hi is None
-                      else f"at or below {hi:g} c_max (no wet c emptied every run)"))
-        ok = hi is not None and lo is not None and hi > paper_lo and lo < paper_hi
-        rows.append(_row("blockade threshold (every seed emptied below, every seed blocked above)",
-                         f"between {paper_lo:g} and {paper_hi:g} c_max (0.25 empties in 31 s, c_max blocks)",
-                         ours, (f"{paper_lo / hi:.1f}x lower or more" if hi is not None and hi < paper_lo else ""),
-                         "brackets overlap", "reproduced" if ok else "not reproduced"))
-    cm = by_c.get(1.0, [])
-    if cm:
-        nb = sum(c["blocked"] for c in cm)
-        rows.append(_row("blockade at c = c_max", "blocked (experiment and DEM)",
-                         f"{nb}/{len(cm)} runs blocked", "", "all runs blocked",
-                         "reproduced" if nb == len(cm) else "not reproduced"))
-    return rows
 
 
 def blockade_threshold(cases):
@@ -418,54 +310,250 @@ def blockade_threshold(cases):
     return lo, hi
 
 
-def analyze(out_root):
-    """Analyse every completed pea_silo run under ``out_root``; write and return the summary."""
-    from .figures import pea_silo as figs
-    run_dir = os.path.join(out_root, SCENARIO, "runs")
-    paths = sorted(glob.glob(os.path.join(run_dir, "*.h5")))
-    cases, arrays = [], []
-    cpu = steps = 0.0
-    levels = set()
-    for path in paths:
-        try:
-            rec = io.read_run(path, scenario=SCENARIO)
-        except io.RunFileError:
+# --------------------------------------------------------------------------------------
+# one run
+# --------------------------------------------------------------------------------------
+def run_params(run) -> PeaSiloParams:
+    """The parameter set of a run record."""
+    return PeaSiloParams.from_table_row(dict(run.params))
+
+
+def _record_end(run, exit_t):
+    """End [s, simulated time] of the discharge: end of the 'discharge' phase (run
+    attrs), else the last sample or exit."""
+    ends = [float(run.time[-1])] + ([float(np.max(exit_t))] if len(exit_t) else [])
+    phases = run.attrs.get("phases", []) or []
+    if isinstance(phases, str):
+        phases = json.loads(phases)
+    for ph in phases:
+        if isinstance(ph, dict) and ph.get("name") == "discharge":
+            ends.append(float(ph["t_end_s"]))
+    return max(ends)
+
+
+def height_record(run) -> dict:
+    """The discharge of one run record on the grids the fits use.
+
+    Returns a dict: ``params`` (:class:`PeaSiloParams`), ``bed_mass`` [kg], ``te``,
+    ``me`` (cumulative discharge [s], [kg]), ``T_d`` [s] (NaN if not reached),
+    ``kind`` (record kind), ``t_end`` [s] (T_d for a complete record, else the record
+    length), ``t_record_end`` [s], ``t``, ``m``, ``h`` (uniform grid on [0, t_end]:
+    time [s], discharged mass [kg], bed height [m]).
+    """
+    p = run_params(run)
+    a = run.attrs
+    bed_mass = float(a["bed_mass_kg"])
+    t_open = float(a["outlet_open_time_s"])
+    # m(t) counts a grain when it crossed the outlet plane (exit_cross_time, newer
+    # files); older files only have the removal time 2 d below the outlet
+    key = "exit_cross_time" if "exit_cross_time" in run.fields else "exit_time"
+    exit_t = np.asarray(run.fields[key].data, float)
+    exit_m = np.asarray(run.fields["exit_mass"].data, float)
+    te, me = discharge.cumulative_discharge(exit_t, exit_m, t_open)
+    T_d = discharge.emptying_time(te, me, bed_mass, EMPTY_FRACTION)
+    t_rec_end = _record_end(run, exit_t) - t_open
+    blocked = bool(a.get("blocked", False)) and not math.isfinite(T_d)
+    kind = record_kind(T_d, blocked)
+    t_end = T_d if kind == "complete" else t_rec_end
+    t, m = discharge_curve(exit_t, exit_m, t_open, t_end)
+    h = bed_height(m, bed_mass, p.bed_height_m, p.bed_cross_section_m2)
+    return dict(params=p, bed_mass=bed_mass, exit_t=exit_t, exit_m=exit_m, t_open=t_open, te=te, me=me,
+                T_d=T_d, kind=kind, t_end=t_end, t_record_end=t_rec_end, t=t, m=m, h=h)
+
+
+def _nan_none(x):
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def analyze_run(run) -> dict:
+    """The numbers of one run record: one flat, JSON-safe dict (the keys of
+    :data:`CASE_KEYS`, the headlines, the fit and the early-warning refits)."""
+    r = height_record(run)
+    p, a, bed_mass, te, me, kind = r["params"], run.attrs, r["bed_mass"], r["te"], r["me"], r["kind"]
+    T_d, t, m, h, t_end = r["T_d"], r["t"], r["m"], r["h"], r["t_end"]
+    t_full, m_full = discharge_curve(r["exit_t"], r["exit_m"], r["t_open"], r["t_record_end"],
+                                     n=4 * N_FIT_SAMPLES)
+    T_h = height_emptying_time(t_full, bed_height(m_full, bed_mass, p.bed_height_m, p.bed_cross_section_m2),
+                               p.bed_height_m)
+    # second definition (sensitivity of the fit to the hopper): mass-proportional height
+    h_mass = p.bed_height_m * (1.0 - m / bed_mass)
+    fit_mass = fit_record(t, h_mass, kind, T=T_d if kind == "complete" else None)
+    beverloo_C = (discharge.beverloo_slot_discharge_coefficient(T_d, p.bed_cross_section_m2(), p.outlet_width_m,
+                                                                p.grain_diameter_m)
+                  if kind == "complete" and p.cohesion_over_cmax == 0 else None)
+    try:
+        rate = discharge.mass_flow_rate(te, me, bed_mass).rate_kg_per_s
+    except ValueError:
+        rate = float("nan")
+    fit = fit_record(t, h, kind, T=T_d if kind == "complete" else None)
+    result = outcome(kind, 1.0 - float(me[-1] / bed_mass))
+    if result == "emptied_holdup":
+        # the outflow ended (last grain out); the hold-up stays on the walls
+        T_d = float(te[-1])
+    blocked = result == "blocked"
+    regime = _proximity(fit).regime if fit is not None else None
+    arch = run.fields.get("arch_ids")
+    out = dict(state_id=run.state_id, c_over_cmax=p.cohesion_over_cmax, seed=p.seed,
+               silo_depth_m=p.silo_depth_m, friction_wall=p.friction_wall,
+               friction_grain=p.friction_grain, young_modulus_Pa=p.young_modulus_Pa,
+               timestep_fraction=p.timestep_fraction, bed_height_m=p.bed_height_m,
+               n_grains=int(a["n_grains_bed"]), bed_mass_kg=bed_mass, record=kind,
+               blocked=blocked, outcome=result,
+               emptying_time_s=T_d if result in ("emptied", "emptied_holdup") else None,
+               height_emptying_time_s=T_h if math.isfinite(T_h) else None,
+               record_length_s=t_end, discharged_fraction=float(me[-1] / bed_mass),
+               flow_rate_kg_per_s=rate if math.isfinite(rate) else None,
+               alpha=None, lam=None, alpha_se=None, lam_se=None, fit_T_s=None, fit_rms_m=None,
+               fit_h_bed_m=None, fit_h_plateau_m=None,
+               regime=regime, n_arch_grains=int(len(arch.data)) if arch is not None else None,
+               arch_ids=[int(i) for i in arch.data] if blocked and arch is not None else [],
+               cpu_time_s=float(a["cpu_time_s"]), particle_steps=int(a["particle_steps"]),
+               particle_steps_per_s=float(a["particle_steps_per_s"]), level=run.settings.get("level"),
+               blocked_window_s=a.get("blocked_window_s"))
+    if fit is not None:
+        out.update(alpha=_nan_none(fit.alpha), lam=_nan_none(fit.lam), alpha_se=_nan_none(fit.alpha_se),
+                   lam_se=_nan_none(fit.lam_se), fit_T_s=_nan_none(fit.T), fit_rms_m=_nan_none(fit.residual_rms),
+                   fit_h_bed_m=_nan_none(fit.h_bed), fit_h_plateau_m=_nan_none(fit.h_plateau))
+    out.update(beverloo_C=beverloo_C,
+               alpha_mass_height=_nan_none(fit_mass.alpha) if fit_mass else None,
+               lam_mass_height=_nan_none(fit_mass.lam) if fit_mass else None)
+    out["early_warning"] = early_warning(t, h, t_end) if p.cohesion_over_cmax > 0 else []
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# summary
+# --------------------------------------------------------------------------------------
+def _mean(values):
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def _by_c(cases) -> dict:
+    out = {}
+    for c in cases:
+        out.setdefault(c["c_over_cmax"], []).append(c)
+    return out
+
+
+def _dry_rows(cases) -> list:
+    rows = []
+    dry = [c for c in cases if is_dry(c) and c["emptying_time_s"] is not None]
+    if not dry:
+        return rows
+    td = np.array([c["emptying_time_s"] for c in dry])
+    mean = float(td.mean())
+    spread = float(td.std(ddof=1)) if len(td) > 1 else 0.0
+    rows.append(row("dry emptying time T_d (99 % of the mass) [s]", PAPER["T_d"], mean,
+                    headline="dry_emptying_time",
+                    ours_text=f"{mean:.3f} ± {spread:.3f} s ({len(td)} runs; ± = std over seeds)",
+                    note=f"{100 * (mean / PAPER['T_d'].value - 1):+.1f} % against the experiment"))
+    cs = [c["beverloo_C"] for c in dry if c.get("beverloo_C") is not None]
+    if cs:
+        paper_geometry = PeaSiloParams()      # the defaults are Fig. 1's silo and Fig. 2a's dry bed
+        C_paper = discharge.beverloo_slot_discharge_coefficient(
+            PAPER["T_d"].value, paper_geometry.bed_cross_section_m2(), paper_geometry.outlet_width_m,
+            paper_geometry.grain_diameter_m)
+        C_ours = float(np.mean(cs))
+        rows.append(row(f"Beverloo slot coefficient C implied by T_d (k = 1.5; bed "
+                        f"{paper_geometry.bed_height_m:g} m, W = {paper_geometry.silo_width_m:g} m) [1]",
+                        None, C_ours, headline="beverloo_C",
+                        note=f"diagnostic: the paper's T_d implies C = {C_paper:.3f} in the same geometry "
+                             f"(ours {100 * (C_ours / C_paper - 1):+.0f} %); slot Beverloo C is of order 1"))
+    return rows
+
+
+def _wet_time_rows(cases) -> list:
+    rows = []
+    for c_rel, key in PAPER_WET_CASES:
+        sel = [c for c in cases if abs(c["c_over_cmax"] - c_rel) < 1e-9]
+        if not sel:
             continue
-        c, arr = analyze_run(rec)
-        cases.append(c)
-        arrays.append(arr)
-        cpu += c["cpu_time_s"]
-        steps += c["particle_steps"]
-        levels.add(c["level"])
-    if not cases:
-        raise io.RunFileError(f"{run_dir}: no completed pea_silo run files")
-    order = sorted(range(len(cases)), key=lambda i: (cases[i]["c_over_cmax"], cases[i]["seed"]))
-    cases = [cases[i] for i in order]
-    arrays = [arrays[i] for i in order]
-    dry = [c["emptying_time_s"] for c in cases if c["c_over_cmax"] == 0 and c["emptying_time_s"] is not None]
-    fig_dir = os.path.join(out_root, SCENARIO, "figures")
-    os.makedirs(fig_dir, exist_ok=True)
-    figures = figs.draw_all(fig_dir, cases, arrays)
-    summary = dict(
-        level=",".join(sorted(str(x) for x in levels)),
+        done = [c["emptying_time_s"] for c in sel if c["emptying_time_s"] is not None]
+        nb = sum(c["blocked"] for c in sel)
+        capped = [c["record_length_s"] for c in sel if c["record"] == "truncated"]
+        ours = (f"{np.mean(done):.2f} s (range {min(done):.2f}–{max(done):.2f}, {len(done)} emptied)"
+                if done else "none emptied")
+        ours += f"; {nb}/{len(sel)} blocked"
+        if capped:
+            ours += f"; {len(capped)} still flowing at the cap {max(capped):.1f} s"
+        rows.append(row(f"emptying time at c = {c_rel:g} c_max [s]", PAPER[key], _mean(done),
+                        headline=f"emptying_time_c{c_rel:g}", ours_text=ours,
+                        note="mean over the runs that emptied; a run that blocks has no emptying time"))
+    return rows
+
+
+def _alpha_lambda_rows(cases) -> list:
+    rows = []
+    by_c = _by_c(cases)
+    for c_rel in sorted(by_c):
+        fits = [c for c in by_c[c_rel] if c["alpha"] is not None and c["lam"] is not None]
+        if not fits:
+            continue
+        al = float(np.mean([c["alpha"] for c in fits]))
+        la = float(np.mean([c["lam"] for c in fits]))
+        text = f"α = {al:.3f}, λ = {la:.3f} ({len(fits)} fits)"
+        label = f"c = {c_rel:g} c_max"
+        if c_rel <= 0.0:
+            rows.append(row(f"fitted α, λ at {label}", PAPER["mass_flow_alpha_lambda"], text,
+                            headline="alpha_lambda_c0", ours_text=text,
+                            holds=al >= 1.0 - ALPHA_TOLERANCE and la <= LAMBDA_TOLERANCE))
+        elif c_rel >= C_MAX:
+            rows.append(row(f"fitted α at {label} [1]", PAPER["alpha_blockade"], al,
+                            headline=f"alpha_c{c_rel:g}", ours_text=text))
+            rows.append(row(f"fitted λ at {label} [1]", PAPER["lambda_blockade"], la,
+                            headline=f"lambda_c{c_rel:g}", ours_text=text))
+        else:
+            rows.append(row(f"fitted α, λ at {label}", PAPER["irregular_alpha_lambda"], text,
+                            headline=f"alpha_lambda_c{c_rel:g}", ours_text=text,
+                            holds=al < 1.0 and la > LAMBDA_POSITIVE))
+    return rows
+
+
+def _blockade_rows(cases) -> list:
+    rows = []
+    thr = blockade_threshold(cases)
+    if thr is not None:
+        lo, hi = thr
+        if lo is not None and hi is not None:
+            ours = f"between {lo:g} and {hi:g} c_max"
+        elif lo is not None:
+            ours = f"above {lo:g} c_max (no c blocked every run)"
+        elif hi is not None:
+            ours = f"at or below {hi:g} c_max (no wet c emptied every run)"
+        else:
+            ours = "not bracketed (no c at which every run emptied, none at which every run blocked)"
+        middle = 0.5 * (lo + hi) if lo is not None and hi is not None else None
+        rows.append(row("blockade threshold c/c_max (every seed emptied below, every seed blocked above)",
+                        PAPER["blockade_bracket"], middle, headline="blockade_threshold", ours_text=ours,
+                        note="ours = the middle of our bracket; the paper's lies between its 0.25 c_max case "
+                             "(empties in 31 s) and c_max (blocks)"))
+    cm = _by_c(cases).get(C_MAX, [])
+    if cm:
+        nb = sum(c["blocked"] for c in cm)
+        rows.append(row("blockade at c = c_max", PAPER["blockade_at_cmax"], f"{nb}/{len(cm)} runs blocked",
+                        headline="blockade_at_cmax", holds=nb == len(cm)))
+    return rows
+
+
+def report_rows(cases) -> list:
+    """Paper-versus-ours rows of the summary (:func:`analysis.paper.row`)."""
+    return _dry_rows(cases) + _wet_time_rows(cases) + _alpha_lambda_rows(cases) + _blockade_rows(cases)
+
+
+def summarize(cases) -> Summary:
+    """The numbers of summary.json (per-case table, dry T_d, early warning) and the
+    report rows, from the cases of :func:`analyze_run`."""
+    cases = sorted(cases, key=lambda c: (c["c_over_cmax"], c["seed"]))
+    dry = [c["emptying_time_s"] for c in cases if is_dry(c) and c["emptying_time_s"] is not None]
+    numbers = dict(
         dry_emptying_time_s=float(np.mean(dry)) if dry else None,
         dry_emptying_time_definition="time from opening until 99 % of the bed mass has left",
-        cases=[{k: c[k] for k in ("c_over_cmax", "seed", "blocked", "emptying_time_s", "alpha", "lam",
-                                  "alpha_se", "lam_se", "height_emptying_time_s", "record", "regime",
-                                  "record_length_s", "discharged_fraction", "n_grains", "arch_ids",
-                                  "cpu_time_s", "particle_steps_per_s", "silo_depth_m", "state_id",
-                                  "beverloo_C", "alpha_mass_height", "lam_mass_height", "flow_rate_kg_per_s", "outcome")}
-               for c in cases],
+        cases=[{k: c[k] for k in CASE_KEYS} for c in cases],
         early_warning=[dict(c_over_cmax=c["c_over_cmax"], seed=c["seed"], blocked=c["blocked"],
                             full_record_regime=c["regime"], partial=c["early_warning"])
-                       for c in cases if c["c_over_cmax"] > 0],
+                       for c in cases if not is_dry(c)],
         early_warning_table=hits_and_misses(cases),
-        cpu_time_s=cpu,
-        particle_steps_per_s=steps / cpu if cpu > 0 else None,
         host_cores=os.cpu_count(),
-        figures=[os.path.relpath(f, out_root) for f in figures],
-        report=report_rows(cases),
     )
-    summary = io.json_safe(summary)
-    io.write_json(os.path.join(out_root, SCENARIO, "summary.json"), summary)
-    return summary
+    return Summary(numbers=numbers, report=report_rows(cases))

@@ -1,6 +1,7 @@
 """pea_silo figures.  Each function writes the plotted data as CSV first
 (:func:`analysis.io.write_csv`) and draws the PNG from that CSV only (Agg backend,
-temporary name + ``os.replace``).
+temporary name + ``os.replace``).  Curves are recomputed from the run records with
+the pure functions of :mod:`analysis.pea_silo`; paper points come from its ``PAPER``.
 
 * ``height_panels``: h(t*)/h_bed with the fitted fractional-oscillator curves, one
   panel per cohesion c/c_max (as the paper's Fig. 3 a–d), t* = t/T with T the
@@ -15,29 +16,43 @@ import os
 
 import numpy as np
 
-from .. import fractional, io
-from analysis.figures.common import pyplot, save_png  # noqa: E402
+from analysis import io
+from analysis import pea_silo as ps
+from analysis.figures.common import pyplot, save_png
 
-PANEL_CASES = (0.0, 0.1, 0.25, 1.0)
+#: the paper's panels (seed 000, Fig. 3 a–d): dry, its two intermediate cases, c_max
+PANEL_CASES = (0.0,) + tuple(c for c, _ in ps.PAPER_WET_CASES) + (ps.C_MAX,)
 
 
-def height_panels(out_dir, cases, arrays):
+def _curves(runs, cases):
+    """(case, curves) pairs ordered as summary.json's cases (c/c_max, seed); the curves
+    (t, m, h on the fit's grid) recomputed from each case's run record."""
+    by_id = {r.state_id: r for r in runs}
+    order = sorted(cases, key=lambda c: (c["c_over_cmax"], c["seed"]))
+    out = []
+    for c in order:
+        rec = ps.height_record(by_id[c["state_id"]])
+        out.append((c, dict(t=rec["t"], m=rec["m"], h=rec["h"])))
+    return out
+
+
+
+
+def height_panels(out_dir, pairs):
     """Fig. 3 analogue: CSV ``pea_silo_height.csv`` (long format: panel c/c_max, run,
     kind 0 = DEM data / 1 = fit, t_star, h_over_h_bed), then the PNG."""
     cols = dict(c_over_cmax=[], run=[], kind=[], t_star=[], h_over_h_bed=[])
-    for i, (c, a) in enumerate(zip(cases, arrays)):
+    for i, (c, a) in enumerate(pairs):
         h0 = a["h"][0] if len(a["h"]) else 1.0
-        fit = a["fit"]
-        T = fit.T if fit is not None and np.isfinite(fit.T) and fit.T > 0 else a["t"][-1]
+        T = c["fit_T_s"] if c.get("fit_T_s") is not None and c["fit_T_s"] > 0 else a["t"][-1]
         ts = a["t"] / T
         for tt, hh in zip(ts, a["h"] / h0):
             cols["c_over_cmax"].append(c["c_over_cmax"]); cols["run"].append(i)
             cols["kind"].append(0); cols["t_star"].append(tt); cols["h_over_h_bed"].append(hh)
-        if fit is not None and np.isfinite(fit.alpha) and np.isfinite(fit.lam):
-            tf, hf = fractional.solve_oscillator(min(max(fit.alpha, 1e-3), 1.0), max(fit.lam, 0.0), 300,
-                                                 T=1.0, h_bed=1.0)
-            hp = fit.h_plateau / h0 if fit.record == "blocked" else 0.0
-            hf = hp + (fit.h_bed / h0 - hp) * hf
+        curve = ps.fitted_curve(c["alpha"], c["lam"], c["record"],
+                                (c["fit_h_bed_m"] or h0) / h0, (c["fit_h_plateau_m"] or 0.0) / h0)
+        if curve is not None:
+            tf, hf = curve
             for tt, hh in zip(tf, hf):
                 cols["c_over_cmax"].append(c["c_over_cmax"]); cols["run"].append(i)
                 cols["kind"].append(1); cols["t_star"].append(tt); cols["h_over_h_bed"].append(hh)
@@ -70,10 +85,10 @@ def height_panels(out_dir, cases, arrays):
     return [csv, png]
 
 
-def discharged_mass(out_dir, cases, arrays):
+def discharged_mass(out_dir, pairs):
     """m(t): CSV ``pea_silo_mass.csv`` (run, c_over_cmax, seed, t [s], m [kg]), then PNG."""
     cols = dict(run=[], c_over_cmax=[], seed=[], t=[], m=[])
-    for i, (c, a) in enumerate(zip(cases, arrays)):
+    for i, (c, a) in enumerate(pairs):
         n = len(a["t"])
         cols["run"] += [i] * n; cols["c_over_cmax"] += [c["c_over_cmax"]] * n
         cols["seed"] += [c["seed"]] * n; cols["t"] += list(a["t"]); cols["m"] += list(a["m"])
@@ -104,7 +119,7 @@ def discharged_mass(out_dir, cases, arrays):
 def alpha_lambda_table(out_dir, cases):
     """α, λ, T against c/c_max: CSV ``pea_silo_alpha_lambda.csv`` (mean and std over
     the runs of each case; NaN where no fit/time), then a PNG with the paper's end
-    points (α = 1, λ = 0 mass flow; α = 0.58, λ = 2.1 blockade)."""
+    points (α → 1, λ → 0 for mass flow; the blockade point, ``PAPER``)."""
     cs = sorted({c["c_over_cmax"] for c in cases})
     cols = dict(c_over_cmax=[], n_runs=[], n_blocked=[], alpha=[], alpha_std=[], lam=[], lam_std=[],
                 T=[], T_std=[])
@@ -126,13 +141,16 @@ def alpha_lambda_table(out_dir, cases):
     plt = pyplot()
     fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(11, 3.6))
     ax1.errorbar(d["c_over_cmax"], d["alpha"], yerr=d["alpha_std"], fmt="o-", label="ours")
-    ax1.plot([0, 1], [1.0, fractional.BLOCKADE_ALPHA], "k*", ms=10, label="paper end points")
+    # paper end points: α → 1, λ → 0 for mass flow (a limit, drawn at 1 and 0) and the blockade point
+    ax1.plot([0, ps.C_MAX], [1.0, ps.PAPER["alpha_blockade"].value], "k*", ms=10, label="paper end points")
     ax1.set_ylabel("α")
     ax2.errorbar(d["c_over_cmax"], d["lam"], yerr=d["lam_std"], fmt="o-")
-    ax2.plot([0, 1], [0.0, fractional.BLOCKADE_LAMBDA], "k*", ms=10)
+    ax2.plot([0, ps.C_MAX], [0.0, ps.PAPER["lambda_blockade"].value], "k*", ms=10)
     ax2.set_ylabel("λ (nondimensional)")
     ax3.errorbar(d["c_over_cmax"], d["T"], yerr=d["T_std"], fmt="o-", label="ours (emptied runs)")
-    ax3.plot([0, 0.1, 0.25], [0.88, 25.34, 31.31], "k*", ms=10, label="paper")
+    c_paper = [0.0] + [c for c, _ in ps.PAPER_WET_CASES]
+    T_paper = [ps.PAPER["T_d"].value] + [ps.PAPER[k].value for _, k in ps.PAPER_WET_CASES]
+    ax3.plot(c_paper, T_paper, "k*", ms=10, label="paper")
     ax3.set_yscale("log")
     ax3.set_ylabel("emptying time T [s]")
     for ax in (ax1, ax2, ax3):
@@ -152,10 +170,12 @@ def alpha_lambda_table(out_dir, cases):
     return [csv, png]
 
 
-def draw_all(out_dir, cases, arrays):
-    """All pea_silo figures; returns the list of written paths (CSV and PNG)."""
+def draw(fig_dir, runs, cases, summary):
+    """All pea_silo figures (the pipeline's hook); returns the written paths (CSV and PNG)."""
+    pairs = _curves(runs, cases)
+    order = [c for c, _ in pairs]
     files = []
-    files += height_panels(out_dir, cases, arrays)
-    files += discharged_mass(out_dir, cases, arrays)
-    files += alpha_lambda_table(out_dir, cases)
+    files += height_panels(fig_dir, pairs)
+    files += discharged_mass(fig_dir, pairs)
+    files += alpha_lambda_table(fig_dir, order)
     return files
