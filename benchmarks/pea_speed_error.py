@@ -14,15 +14,17 @@ complete are not repeated (the state id is the physics).
 from __future__ import annotations
 
 import argparse
-import glob
 import os
 import subprocess
 import sys
+
+import numpy as np
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, HERE)
 
 from analysis import io  # noqa: E402
+from analysis import pea_silo  # noqa: E402
 
 WET = dict(bed_height_m=0.23)
 FULL_NUMERICS = dict(timestep_fraction=0.2, young_modulus_Pa=1e7)
@@ -57,6 +59,17 @@ def run_variant(overrides: dict, out: str, level: str) -> int:
     return subprocess.run(cmd, cwd=HERE).returncode
 
 
+def run_table(out_root: str) -> list:
+    """Flat rows (scalars only; None as NaN) of ``pea_silo.analyze_run`` for every
+    completed pea_silo run under ``out_root``."""
+    rows = []
+    for rec in io.completed_runs(out_root, pea_silo.SCENARIO):
+        r = pea_silo.analyze_run(rec)
+        rows.append({k: (np.nan if v is None else v) for k, v in r.items()
+                     if isinstance(v, (int, float, bool, str)) or v is None})
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("study", choices=sorted(STUDIES))
@@ -67,10 +80,9 @@ def main(argv=None):
         rc = run_variant(ov, a.out, a.level)
         if rc != 0:
             print(f"variant {ov} failed with status {rc}", flush=True)
-    from analysis.pea_silo import run_table  # noqa: E402
-    rows = run_table(sorted(glob.glob(os.path.join(a.out, "pea_silo", "runs", "*.h5"))))
+    rows = run_table(a.out)
     rows = [r for r in rows if r.get("level") == a.level]
-    dest = os.path.join(a.out, "pea_silo", "benchmarks", f"{a.study}.csv")
+    dest = os.path.join(io.scenario_dir(a.out, pea_silo.SCENARIO), "benchmarks", f"{a.study}.csv")
     os.makedirs(os.path.dirname(dest), exist_ok=True)
     keys = [k for k in (rows[0] if rows else {}) if not any(isinstance(r.get(k), str) for r in rows)]
     io.write_csv(dest, {k: [r[k] for r in rows] for k in keys})
