@@ -1,28 +1,152 @@
 """Seed 003 (vibrating silo): Janssen saturation, Beverloo fit, Torricelli-vs-Beverloo
-regime, mass carried by bottom and walls, wall-induced shear rate.
+regime, mass carried by bottom and walls, wall-induced shear rate, and the box-size
+study (the seed's Figs. 9-10).
 
-Pure functions on numpy arrays in SI units, then :func:`analyze` (the only function
-that touches files) which reads every completed run of ``out_root/vibrating_silo/runs``
-and writes ``out_root/vibrating_silo/summary.json``.
+The scenario interface (:mod:`analysis.scenario`): :data:`PAPER`, :data:`HEADLINES`,
+:func:`analyze_run` (one run record -> one flat dict), :func:`summarize` (every case ->
+numbers + report rows) and :data:`STUDIES` (``box_size``).  Pure code: numpy on arrays
+in SI units; :mod:`analysis.pipeline` reads the runs and writes the files, and
+:mod:`analysis.figures.vibrating_silo` draws the figures from the run records with the
+functions of this module (:func:`run_series`, :func:`janssen_sets`, :func:`beverloo_fits`).
 """
 from __future__ import annotations
 
-import glob
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import curve_fit
 
-from analysis import discharge, io, studies
+from analysis import discharge
+from analysis.paper import PaperClaim, PaperRange, PaperValue, row
+from analysis.scenario import Headline, Study, Summary
+from analysis.timeseries import moving_average
+from silolib.constants import GRAVITY
+from silolib.params.vibrating_silo import VibratingSiloParams
 
-GRAVITY = 9.81                       # [m/s^2]
+SEED = "seed 003"
+
+#: the parameter set's defaults (the seed's values): the "base" runs of the report are the
+#: ones at the default restitution, grain friction and box, with friction on the walls
+DEFAULTS = VibratingSiloParams()
+
 TORRICELLI_EXPONENT_THRESHOLD = 0.25  # n in W ∝ M_in^n above which a discharge is "torricelli"
+TORRICELLI_SIGNIFICANCE = 3.0         # ... and n above this many standard errors
 HYDROSTATIC_TOLERANCE = 0.10          # |M_app/M − 1| below which a column counts as hydrostatic
 REGIME_WINDOW = (0.05, 0.6)           # fractions of the bed mass discharged used for regime / rate
 SETTLED_FRACTION = 0.3                # M_app of a pour batch: mean over its last 30 % of time
 WALL_RECOVERY_THRESHOLD = 0.05        # rise of the wall-borne mass fraction on opening = "walls recover weight"
+AVERAGING_CYCLES = 15                 # seed Sec. IV: flow rates "averaged over 15 cycles"
+STATIC_AVERAGING_S = 0.1              # running-mean window of a static run [s]
+MAX_AVERAGING_S = 0.3                 # the running-mean window never exceeds this [s]
+STATIC_PERIOD_S = 0.05                # "period" of a static run for the averaging window [s]
+PRE_OPEN_FRACTION = 0.3              # mass on bottom / walls before opening: last 30 % of the stage after the fill
+SHEAR_SKIP_FRACTION = 0.3            # wall shear rate: skip the first 30 % of the vibrating stage
+FIG9_MAX_DISCHARGED = 0.9            # Fig. 9 curve: samples before 90 % of the bed has left
+
+# ---------------------------------------------------------------------------------------
+# the seed's values and claims (every number the report compares with)
+# ---------------------------------------------------------------------------------------
+_HYDROSTATIC_REASON = ("the seed gives no scatter; the batch-to-batch scatter of M_app/M of our "
+                       "vibrating quick fill is 0.98-1.12 (docs/vibrating_silo.md), and ±0.10 still "
+                       "separates a hydrostatic column from the still-filled 3.2 W column's 0.60")
+_SHEAR_REASON = ("the seed's number is itself an estimate ('approximately four times the velocity of "
+                 "the wall divided by the width'); ±25 %, the widest band the policy allows without a "
+                 "written reason, is taken for the difference between that estimate and our measured "
+                 "amplitude of dv_x/dx - dv_y/dy")
+
+PAPER = {
+    "janssen_static": PaperClaim(
+        "with static walls M_app follows Janssen's law M_app = M_s (1 - exp(-M/M_s))",
+        f"{SEED}, Sec. III and Fig. 2 (triangles; simulation: light gray line, Sec. IV)",
+        "the fitted 1/M_s exceeds 2 standard errors (M_app bends below M) and M_app/M < 1 at the "
+        "largest poured mass"),
+    "hydrostatic_fill": PaperValue(
+        1.0, "1", f"{SEED}, Sec. III and Fig. 2 (circles; simulation: dark gray line): M_app = M when "
+                  "the walls vibrate at 20 Hz / 1.5 mm during the fill",
+        tolerance=HYDROSTATIC_TOLERANCE, reason=_HYDROSTATIC_REASON),
+    "bottom_before_open": PaperValue(
+        1.0, "1", f"{SEED}, Sec. IV and Fig. 5: before the opening 'the mass is borne entirely by "
+                  "the bottom' of the vibrated column",
+        tolerance=HYDROSTATIC_TOLERANCE, reason=_HYDROSTATIC_REASON),
+    "beverloo_C": PaperRange(
+        0.55, 0.65, "1", f"{SEED}, Sec. I (Beverloo's law W = ζ ρ_B g^1/2 (D - k d)^5/2, ref. [7]) and "
+                         "Fig. 4 (the seed's fitted values are printed only inside that figure; the "
+                         "bracket is the literature's, ref. [6])",
+        reason="literature range of the discharge coefficient"),
+    "beverloo_k": PaperRange(
+        1.0, 3.0, "1", f"{SEED}, Sec. I (Beverloo's law, ref. [7]); the bracket is the literature's, ref. [6]",
+        reason="literature range of the empty-annulus coefficient"),
+    "regime_static": PaperClaim(
+        "beverloo", f"{SEED}, Sec. III and Figs. 3-4: with still walls 'the outflow is constant in time'",
+        f"beverloo unless n in W ~ M_in^n exceeds {TORRICELLI_EXPONENT_THRESHOLD:g} and "
+        f"{TORRICELLI_SIGNIFICANCE:g} se (then torricelli)"),
+    "regime_frictionless": PaperClaim(
+        "beverloo (only slightly bent)",
+        f"{SEED}, Sec. IV and Fig. 7: with frictionless still walls 'the discharge deviates only "
+        "slightly from a straight line'",
+        f"beverloo unless n exceeds {TORRICELLI_EXPONENT_THRESHOLD:g} and {TORRICELLI_SIGNIFICANCE:g} se"),
+    "regime_20Hz": PaperClaim(
+        "beverloo", f"{SEED}, Sec. III ('the results are identical to the ones plotted in Fig. 3') and "
+                    "Sec. IV, Fig. 5 (20 Hz / 1.5 mm)",
+        f"beverloo unless n exceeds {TORRICELLI_EXPONENT_THRESHOLD:g} and {TORRICELLI_SIGNIFICANCE:g} se"),
+    "regime_50Hz_3mm": PaperClaim(
+        "torricelli", f"{SEED}, Sec. IV and Fig. 6 (50 Hz / 3 mm): 'the discharge is not constant, "
+                      "following a Torricelli-like behavior'",
+        f"torricelli when n exceeds {TORRICELLI_EXPONENT_THRESHOLD:g} and {TORRICELLI_SIGNIFICANCE:g} se"),
+    "regime_50Hz_2mm": PaperClaim(
+        "torricelli", f"{SEED}, Sec. IV and Fig. 9: 'the only two sets of data showing Torricelli-like "
+                      "behavior are the ones obtained at 50 Hz with amplitudes 2 and 3 mm'",
+        f"torricelli when n exceeds {TORRICELLI_EXPONENT_THRESHOLD:g} and {TORRICELLI_SIGNIFICANCE:g} se"),
+    "wall_shear_rate_20Hz": PaperValue(
+        8.0, "1/s", f"{SEED}, Sec. IV: 'at a frequency of 20 Hz and amplitude of 1.5 mm, this wall "
+                    "induced shear rate is around 8 s^-1' (4 v_wall/W)",
+        tolerance_rel=0.25, reason=_SHEAR_REASON),
+    "wall_shear_rate_50Hz": PaperValue(
+        38.0, "1/s", f"{SEED}, Sec. IV: 'at a frequency of 50 Hz and amplitude 3 mm, however, the wall "
+                     "induced shear rate increases to 38 s^-1' (4 v_wall/W)",
+        tolerance_rel=0.25, reason=_SHEAR_REASON),
+    "walls_recover_20Hz": PaperClaim(
+        "walls recover weight after opening",
+        f"{SEED}, Sec. IV and Fig. 5: 'as soon as the hole is opened ... the walls receive part of "
+        "the weight, reestablishing the Janssen's effect'",
+        f"rise > {WALL_RECOVERY_THRESHOLD:g} of the wall-borne fraction of the mass inside = walls "
+        "recover weight"),
+    "walls_never_recover_50Hz": PaperClaim(
+        "walls never recover weight",
+        f"{SEED}, Sec. IV and Fig. 6 (50 Hz / 3 mm): 'the walls never recover weight'",
+        f"rise > {WALL_RECOVERY_THRESHOLD:g} of the wall-borne fraction of the mass inside = walls "
+        "recover weight"),
+    "box_size_slower": PaperClaim(
+        "lower in the larger box",
+        f"{SEED}, Sec. IV and Fig. 9 caption: 'with the same vibration parameters, the flow rate in "
+        "the large box is lower than the flow rate in the standard box' (0.15 m box, 50 Hz / 2 mm)",
+        "ratio < 1"),
+    "box_size_collapse": PaperValue(
+        1.0, "1", f"{SEED}, Sec. IV and Fig. 10: the scaled rates (W - W_static)/(wall shear rate) "
+                  "'collapse reasonably well'",
+        tolerance=0.2,
+        reason="the seed does not quantify 'reasonably well'; at equal bottom pressure our two boxes' "
+               "scaled rates differ by 0-30 % (docs/vibrating_silo.md, box-size study), so ±0.2 on the "
+               "ratio of their means is a loose test"),
+}
+
+#: which regime claim a (frequency [Hz], amplitude [m]) case is compared with
+REGIME_CLAIMS = {(0.0, 0.0): "regime_static", (20.0, 0.0015): "regime_20Hz",
+                 (50.0, 0.003): "regime_50Hz_3mm", (50.0, 0.002): "regime_50Hz_2mm"}
+#: the wall shear-rate values by (frequency [Hz], amplitude [m])
+SHEAR_VALUES = {(20.0, 0.0015): "wall_shear_rate_20Hz", (50.0, 0.003): "wall_shear_rate_50Hz"}
+#: walls after opening: (f, A) -> (claim or None, does the seed say the walls recover weight)
+WALL_CLAIMS = {(20.0, 0.0015): ("walls_recover_20Hz", True),
+               (50.0, 0.003): ("walls_never_recover_50Hz", False),
+               (0.0, 0.0): (None, None)}
+
+HEADLINES = (
+    Headline("flow_rate_kg_per_s", "discharge rate W", "kg/s"),
+    Headline("janssen_ratio_top", "M_app/M after the last pour batch", "1"),
+    Headline("apparent_over_bed_before_open", "bottom mass / bed before opening", "1"),
+    Headline("wall_shear_rate_per_s", "measured wall shear rate", "1/s"),
+)
 
 
 def _arr(name, x):
@@ -244,7 +368,8 @@ def local_flow_rate(t, discharged, n_bins: int, lo: float, hi: float, total: flo
 
 
 def classify_regime(t, discharged, bed_mass: float, window=REGIME_WINDOW, n_bins: int = 8,
-                    threshold: float = TORRICELLI_EXPONENT_THRESHOLD, significance: float = 3.0) -> Regime:
+                    threshold: float = TORRICELLI_EXPONENT_THRESHOLD,
+                    significance: float = TORRICELLI_SIGNIFICANCE) -> Regime:
     """Beverloo (constant rate) or Torricelli (rate decaying with the head) from m_out(t).
 
     Parameters
@@ -318,63 +443,131 @@ def solid_fraction_slice(positions, radii, box_width: float, z_lo: float, z_hi: 
     return float(np.sum(4 / 3 * np.pi * r[sel] ** 3) / (box_width ** 2 * (z_hi - z_lo)))
 
 
-def moving_average(t, x, window_s: float):
-    """Centred running mean of x over ``window_s`` [s] of t (edges use fewer samples)."""
-    t = _arr("t", t)
-    x = np.asarray(x, float)
-    c = np.r_[0.0, np.cumsum(x)]
-    lo = np.searchsorted(t, t - 0.5 * window_s)
-    hi = np.searchsorted(t, t + 0.5 * window_s, side="right")
-    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
-
-
 # ---------------------------------------------------------------------------------------
 # one run -> numbers
 # ---------------------------------------------------------------------------------------
-def run_numbers(rec) -> dict:
-    """Everything :func:`analyze` needs from one run record (pure: record in, dict out)."""
-    p, a, ts = rec.params, rec.attrs, rec.time_series
-    t = rec.time
+def _is_vibrating(p) -> bool:
+    return p["frequency_Hz"] > 0 and p["amplitude_m"] > 0
+
+
+def averaging_window_s(params: dict, attrs: dict) -> float:
+    """Running-mean window [s] of the bottom / wall forces of a run: 15 vibration cycles
+    (seed Sec. IV) or 0.1 s for static walls, at least 0.1 s, at most a quarter of the
+    stage before the opening and 0.3 s."""
+    vib = _is_vibrating(params)
+    period = 1.0 / params["frequency_Hz"] if vib else STATIC_PERIOD_S
+    window = max(STATIC_AVERAGING_S, AVERAGING_CYCLES * period) if vib else STATIC_AVERAGING_S
+    t_open = float(attrs["outlet_open_time_s"])
+    return min(window, 0.25 * (t_open - (attrs["vibration_start_s"] if vib else 0.0)) + 1e-9, MAX_AVERAGING_S)
+
+
+def _vertical_forces(run):
+    """(z force on bottom + lid [N], summed z force on the 8 panels [N]) of a run."""
+    ts = run.time_series
     fz_bottom = ts["bottom_force"].data[:, 2]
-    panel_names = [n for n in ts if n.startswith("force_panel_")]
-    fz_walls = np.sum([ts[n].data[:, 2] for n in panel_names], axis=0) if panel_names else np.zeros_like(t)
+    panels = [n for n in ts if n.startswith("force_panel_")]
+    fz_walls = np.sum([ts[n].data[:, 2] for n in panels], axis=0) if panels else np.zeros_like(run.time)
+    return fz_bottom, fz_walls
+
+
+def run_series(run) -> dict:
+    """The curves of one run the figures draw (pure: run record in, arrays out).
+
+    t_s : time since the opening [s]; bottom_mass_kg, wall_mass_kg : −F_z/g of the bottom
+    plate (+ lid) and of the 8 panels, running mean over :func:`averaging_window_s` [kg];
+    discharged_kg : recorded discharged mass [kg]; discharge_t_s, discharge_m_kg : the
+    cumulative discharge from the exit log [s, kg]; fig9_pressure_Pa,
+    fig9_flow_rate_kg_per_s : bottom pressure on the plate inside the walls and the flow
+    rate (derivative of the smoothed discharged mass), away from both ends of the record
+    and before 90 % of the bed has left (seed Fig. 9).
+    """
+    p, a, ts = run.params, run.attrs, run.time_series
+    t = run.time
     t_open = float(a["outlet_open_time_s"])
-    vib = p["frequency_Hz"] > 0 and p["amplitude_m"] > 0
-    period = 1.0 / p["frequency_Hz"] if vib else 0.05
-    avg_window = max(0.1, 15 * period) if vib else 0.1      # seed: averages over 15 cycles
-    avg_window = min(avg_window, 0.25 * (t_open - (a["vibration_start_s"] if vib else 0.0)) + 1e-9, 0.3)
-    pour_t = np.asarray(rec.fields["pour_end_time"].data, float)
-    pour_m = np.asarray(rec.fields["pour_end_mass"].data, float)
+    bed = float(a["bed_mass_kg"])
+    window = averaging_window_s(p, a)
+    fz_bottom, fz_walls = _vertical_forces(run)
+    sm = moving_average(t, -fz_bottom / GRAVITY, window)
+    sw = moving_average(t, -fz_walls / GRAVITY, window)
+    out_m = ts["discharged_mass"].data
+    tt, mm = discharge.cumulative_discharge(run.fields["exit_time"].data, run.fields["exit_mass"].data, t_open)
+    # pressure on the plate inside the walls (the mesh's plate also has the overhang strip)
+    plate = p["box_width_m"] ** 2 - math.pi / 4 * p["orifice_diameter_m"] ** 2
+    dm = np.gradient(moving_average(t, out_m, window), t)
+    # away from both ends of the record: the running mean is one-sided there
+    after = (t > t_open + window) & (t < t[-1] - window) & (out_m < FIG9_MAX_DISCHARGED * bed)
+    return dict(t_s=t - t_open, bottom_mass_kg=sm, wall_mass_kg=sw, discharged_kg=out_m,
+                mass_in_silo_kg=ts["mass_in_silo"].data, discharge_t_s=tt, discharge_m_kg=mm,
+                fig9_pressure_Pa=sm[after] * GRAVITY / plate, fig9_flow_rate_kg_per_s=dm[after])
+
+
+def _finite_or_none(x):
+    return x if (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)) else None
+
+
+def _json_flat(d: dict) -> dict:
+    """NaN / inf -> None, numpy numbers -> Python numbers, arrays and tuples -> lists."""
+    def clean(v):
+        if isinstance(v, (np.ndarray, list, tuple)):
+            return [clean(x) for x in np.asarray(v, float).tolist()]
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, float):
+            return _finite_or_none(v)
+        return v
+    return {k: clean(v) for k, v in d.items()}
+
+
+def analyze_run(run) -> dict:
+    """One run record -> its numbers (pure: record in, flat dict out; NaN becomes None).
+
+    Keys: the run's physics parameters the report selects on (frequency_Hz, amplitude_m,
+    orifice_diameter_m, friction_wall, friction_grain, restitution_normal,
+    vibrate_during_fill, n_grains, grain_diameter_m, box_width_m); bed_mass_kg; the
+    Janssen data pour_mass_kg / pour_apparent_mass_kg (lists, one per pour batch [kg]) and
+    janssen_ratio_top (their last ratio); bottom / wall mass before the opening and
+    apparent_over_bed_before_open; solid fraction, bulk density and column height of the
+    poured column; flow rate (± se) and regime (exponent n ± se) over
+    :func:`analysis_window`; measured and estimated wall shear rates, gravity shear rate;
+    wall-borne fractions before opening and during the discharge; overlaps; the
+    run basics (state_id, cpu_time_s, particle_steps, blocked).
+    """
+    p, a, ts = run.params, run.attrs, run.time_series
+    t = run.time
+    fz_bottom, fz_walls = _vertical_forces(run)
+    t_open = float(a["outlet_open_time_s"])
+    vib = _is_vibrating(p)
+    period = 1.0 / p["frequency_Hz"] if vib else STATIC_PERIOD_S
+    pour_t = np.asarray(run.fields["pour_end_time"].data, float)
+    pour_m = np.asarray(run.fields["pour_end_mass"].data, float)
     m_app = batch_apparent_mass(t, fz_bottom, pour_t, p["pour_increment_time_s"],
                                 period_s=period if (vib and p["vibrate_during_fill"]) else 0.0)
-    # before opening: mass on bottom / walls over the last 30 % of the pre-opening stage
-    pre = (t > t_open - 0.3 * (t_open - pour_t[-1])) & (t <= t_open)
+    # before opening: mass on bottom / walls over the last 30 % of the stage after the fill
+    pre = (t > t_open - PRE_OPEN_FRACTION * (t_open - pour_t[-1])) & (t <= t_open)
     bed = float(a["bed_mass_kg"])
     bottom_pre = float(-fz_bottom[pre].mean() / GRAVITY) if pre.any() else float("nan")
     walls_pre = float(-fz_walls[pre].mean() / GRAVITY) if pre.any() else float("nan")
-    # discharge
-    exit_t = np.asarray(rec.fields["exit_time"].data, float)
-    exit_m = np.asarray(rec.fields["exit_mass"].data, float)
     out = dict(frequency_Hz=p["frequency_Hz"], amplitude_m=p["amplitude_m"],
                orifice_diameter_m=p["orifice_diameter_m"], friction_wall=p["friction_wall"],
                friction_grain=p["friction_grain"], restitution_normal=p["restitution_normal"],
-               vibrate_during_fill=bool(p["vibrate_during_fill"]), bed_mass_kg=bed,
+               vibrate_during_fill=bool(p["vibrate_during_fill"]), n_grains=int(p["n_grains"]),
+               grain_diameter_m=p["grain_diameter_m"], box_width_m=p["box_width_m"], bed_mass_kg=bed,
                pour_mass_kg=pour_m, pour_apparent_mass_kg=m_app,
+               janssen_ratio_top=float(m_app[-1] / pour_m[-1]) if len(pour_m) and pour_m[-1] > 0 else None,
                bottom_mass_before_open_kg=bottom_pre, wall_mass_before_open_kg=walls_pre,
                apparent_over_bed_before_open=bottom_pre / bed if bed > 0 else float("nan"),
-               state_id=rec.state_id, cpu_time_s=float(a["cpu_time_s"]),
+               state_id=run.state_id, cpu_time_s=float(a["cpu_time_s"]),
                particle_steps=float(a["particle_steps"]), blocked=bool(a["blocked"]))
     # bulk density of the poured (still) column: a vibrated column at opening may be fluidized
-    key = "fill_positions" if "fill_positions" in rec.fields else "initial_positions"
-    pos, rad = rec.fields[key].data, rec.fields[key.replace("positions", "radii")].data
+    key = "fill_positions" if "fill_positions" in run.fields else "initial_positions"
+    pos, rad = run.fields[key].data, run.fields[key.replace("positions", "radii")].data
     h_top = float(np.max(pos[:, 2] + rad)) if len(rad) else 0.0
     phi = solid_fraction_slice(pos, rad, p["box_width_m"], 0.2 * h_top, 0.7 * h_top) if len(rad) > 10 else float("nan")
     rho_b = phi * p["grain_density_kg_m3"]
     out.update(solid_fraction=phi, bulk_density_kg_m3=rho_b, column_height_m=h_top)
-    tt, mm = discharge.cumulative_discharge(exit_t, exit_m, t_open)
-    out["discharge_t_s"], out["discharge_m_kg"] = tt, mm
+    tt, mm = discharge.cumulative_discharge(run.fields["exit_time"].data, run.fields["exit_mass"].data, t_open)
     window = analysis_window(mm[-1] / bed if bed > 0 else 0.0)
-    out["analysis_window"] = window
+    out["analysis_window"] = list(window) if window is not None else None
     try:
         if window is None:
             raise ValueError(f"only {mm[-1] / bed:.0%} of the bed discharged")
@@ -394,7 +587,7 @@ def run_numbers(rec) -> dict:
     # measured wall shear rate: amplitude of dv_x/dx − dv_y/dy while vibrating, before opening
     if vib:
         t_vs = float(a["vibration_start_s"])
-        t0 = max(t_vs + 0.3 * (t_open - t_vs), t_vs + 2 * period)
+        t0 = max(t_vs + SHEAR_SKIP_FRACTION * (t_open - t_vs), t_vs + 2 * period)
         sel = (t > t0) & (t <= t_open)
         g = ts["wall_shear_rate"].data
         out["wall_shear_rate_per_s"] = oscillation_amplitude(g[sel]) if sel.sum() > 5 else float("nan")
@@ -406,257 +599,274 @@ def run_numbers(rec) -> dict:
         out["gravity_shear_rate_per_s"] = gravity_shear_rate(out["flow_rate_kg_per_s"], rho_b, p["orifice_diameter_m"])
     else:
         out["gravity_shear_rate_per_s"] = float("nan")
-    # time series for figures: bottom / wall mass, flow rate against bottom pressure
-    sm = moving_average(t, -fz_bottom / GRAVITY, avg_window)
-    sw = moving_average(t, -fz_walls / GRAVITY, avg_window)
-    out["series_t_s"], out["series_bottom_mass_kg"], out["series_wall_mass_kg"] = t - t_open, sm, sw
-    out["series_discharged_kg"] = ts["discharged_mass"].data
-    # pressure on the plate inside the walls (the mesh's plate also has the overhang strip)
-    plate = p["box_width_m"] ** 2 - math.pi / 4 * p["orifice_diameter_m"] ** 2
-    dm = np.gradient(moving_average(t, ts["discharged_mass"].data, avg_window), t)
-    # away from both ends of the record: the running mean is one-sided there
-    after = (t > t_open + avg_window) & (t < t[-1] - avg_window) & (ts["discharged_mass"].data < 0.9 * bed)
-    out["fig9_pressure_Pa"] = sm[after] * GRAVITY / plate
-    out["fig9_flow_rate_kg_per_s"] = dm[after]
     # wall-borne fraction during discharge (Figs. 5-7): mean over the regime window
-    dis = (ts["discharged_mass"].data > REGIME_WINDOW[0] * bed) & (ts["discharged_mass"].data < REGIME_WINDOW[1] * bed)
-    in_silo = ts["mass_in_silo"].data
-    out["wall_fraction_during_discharge"] = (float(np.mean(sw[dis] / np.maximum(in_silo[dis], 1e-12)))
+    s = run_series(run)
+    out_m = s["discharged_kg"]
+    dis = (out_m > REGIME_WINDOW[0] * bed) & (out_m < REGIME_WINDOW[1] * bed)
+    in_silo = s["mass_in_silo_kg"]
+    out["wall_fraction_during_discharge"] = (float(np.mean(s["wall_mass_kg"][dis] / np.maximum(in_silo[dis], 1e-12)))
                                              if dis.any() else float("nan"))
     out["wall_fraction_before_open"] = walls_pre / bed if bed > 0 else float("nan")
     ov = np.asarray(ts["max_overlap_ratio"].data, float) if "max_overlap_ratio" in ts else np.zeros(1)
     out["max_overlap_over_radius"] = float(ov.max())
-    out["fraction_samples_overlap_over_0.1r"] = float(np.mean(ov > 0.1))
-    return out
+    out["fraction_samples_overlap_over_01r"] = float(np.mean(ov > 0.1))
+    return _json_flat(out)
 
 
 # ---------------------------------------------------------------------------------------
-# the scenario's summary
+# every case -> the scenario's summary
 # ---------------------------------------------------------------------------------------
-def _finite(x):
-    return x if (isinstance(x, (int, float)) and math.isfinite(x)) else None
+def _num(x) -> float:
+    """float(x), NaN for None (case values are None where not defined)."""
+    return float("nan") if x is None else float(x)
 
 
-def _row(quantity, paper, ours, difference, tolerance, verdict):
-    return dict(quantity=quantity, paper=paper, ours=ours, difference=difference, tolerance=tolerance,
-                verdict=verdict)
+def is_base(c) -> bool:
+    """A run of the report's base set: the parameter set's default restitution, grain
+    friction and box width (the seed's), with friction on the walls."""
+    return (c["friction_wall"] > 0 and c["restitution_normal"] == DEFAULTS.restitution_normal
+            and c["friction_grain"] == DEFAULTS.friction_grain and c["box_width_m"] == DEFAULTS.box_width_m)
 
 
-def _label(c):
-    if c["frequency_Hz"] == 0:
-        base = "static"
-    else:
-        base = f"{c['frequency_Hz']:g} Hz / {1e3 * c['amplitude_m']:g} mm"
+def standard_grain_count(cases) -> int:
+    """The level's standard column: the grain count most cases have."""
+    counts = [c["n_grains"] for c in cases]
+    return max(set(counts), key=counts.count)
+
+
+def case_label(c, n_main: int | None = None) -> str:
+    """'static' / '20 Hz / 1.5 mm', plus what differs from the defaults (and from the
+    level's standard grain count ``n_main``)."""
+    base = "static" if c["frequency_Hz"] == 0 else f"{c['frequency_Hz']:g} Hz / {1e3 * c['amplitude_m']:g} mm"
     if c["friction_wall"] == 0:
         base += ", frictionless walls"
-    if c["restitution_normal"] != 0.9:
+    if c["restitution_normal"] != DEFAULTS.restitution_normal:
         base += f", e={c['restitution_normal']:g}"
-    if c["friction_grain"] != 0.3:
+    if c["friction_grain"] != DEFAULTS.friction_grain:
         base += f", mu={c['friction_grain']:g}"
+    if n_main is not None and c["n_grains"] != n_main:
+        base += f", {c['n_grains']} grains"
     return base
 
 
-def analyze(out_root: str) -> dict:
-    """Read all completed vibrating_silo runs under ``out_root``, compute the seed's
-    numbers, draw the figures and write ``out_root/vibrating_silo/summary.json``."""
-    from analysis.figures import vibrating_silo as figs
+def _case_key(c) -> str:
+    """A stable short name of a case for the report rows' ``headline`` keys."""
+    k = "static" if c["frequency_Hz"] == 0 else f"{c['frequency_Hz']:g}Hz_{1e3 * c['amplitude_m']:g}mm"
+    if c["friction_wall"] == 0:
+        k += "_frictionless"
+    return k + f"_D{1e3 * c['orifice_diameter_m']:g}"
 
-    root = os.path.join(out_root, "vibrating_silo")
-    paths = sorted(glob.glob(os.path.join(root, "runs", "*.h5")))
-    runs = []
-    levels = set()
-    d_grain = None
-    for path in paths:
-        try:
-            rec = io.read_run(path, scenario="vibrating_silo")
-        except io.RunFileError:
-            continue
-        levels.add(rec.settings.get("level", "?"))
-        c = run_numbers(rec)
-        c["n_grains"] = int(rec.params["n_grains"])
-        c["grain_diameter_m"] = rec.params["grain_diameter_m"]
-        c["box_width_m"] = rec.params["box_width_m"]
-        d_grain = rec.params["grain_diameter_m"]
-        runs.append(c)
-    if not runs:
-        raise io.RunFileError(f"{root}/runs: no completed vibrating_silo run files")
-    counts = [c["n_grains"] for c in runs]
-    n_main = max(set(counts), key=counts.count)          # the level's standard column
-    for c in runs:
-        c["label"] = _label(c) + (f", {c['n_grains']} grains" if c["n_grains"] != n_main else "")
-    base = [c for c in runs if c["friction_wall"] > 0 and c["restitution_normal"] == 0.9
-            and c["friction_grain"] == 0.3 and c["box_width_m"] == runs[0]["box_width_m"]]
 
-    def pooled_janssen(sel):
-        M = np.concatenate([c["pour_mass_kg"] for c in sel]) if sel else np.zeros(0)
-        Ma = np.concatenate([c["pour_apparent_mass_kg"] for c in sel]) if sel else np.zeros(0)
-        ok = np.isfinite(Ma)
-        if ok.sum() < 2:
-            return None, M, Ma
-        return fit_janssen(M[ok], Ma[ok]), M, Ma
+def _tallest(sel):
+    """Janssen fits use the runs with the most grains poured (the longest curve)."""
+    if not sel:
+        return sel
+    n = max(c["n_grains"] for c in sel)
+    return [c for c in sel if c["n_grains"] == n]
 
-    def tallest(sel):
-        """Janssen fits use the runs with the most grains poured (the longest curve)."""
-        if not sel:
-            return sel
-        n = max(c["n_grains"] for c in sel)
-        return [c for c in sel if c["n_grains"] == n]
 
-    static_fill = tallest([c for c in base if not c["vibrate_during_fill"] or c["frequency_Hz"] == 0])
-    vib_fill = tallest([c for c in base if c["vibrate_during_fill"] and c["frequency_Hz"] > 0])
-    j_static, Ms_M, Ms_Ma = pooled_janssen(static_fill)
-    j_vib, Mv_M, Mv_Ma = pooled_janssen(vib_fill)
+@dataclass(frozen=True)
+class JanssenSet:
+    """The pooled pour batches of some runs and their Janssen fit (None: < 2 points)."""
 
-    # Beverloo per vibration condition (needs >= 3 orifices)
-    bev = {}
+    cases: list
+    poured_mass_kg: np.ndarray
+    apparent_mass_kg: np.ndarray
+    fit: JanssenFit | None
+
+
+def _pooled_janssen(sel) -> JanssenSet:
+    M = np.concatenate([np.asarray(c["pour_mass_kg"], float) for c in sel]) if sel else np.zeros(0)
+    Ma = np.concatenate([np.asarray(c["pour_apparent_mass_kg"], float) for c in sel]) if sel else np.zeros(0)
+    ok = np.isfinite(Ma)
+    fit = fit_janssen(M[ok], Ma[ok]) if ok.sum() >= 2 else None
+    return JanssenSet(sel, M, Ma, fit)
+
+
+def janssen_sets(cases) -> tuple:
+    """(still fill, vibrating fill): the tallest base columns poured with still walls
+    (or static runs) and with vibrating walls, pooled, with their Janssen fits."""
+    base = [c for c in cases if is_base(c)]
+    static_fill = _tallest([c for c in base if not c["vibrate_during_fill"] or c["frequency_Hz"] == 0])
+    vib_fill = _tallest([c for c in base if c["vibrate_during_fill"] and c["frequency_Hz"] > 0])
+    return _pooled_janssen(static_fill), _pooled_janssen(vib_fill)
+
+
+@dataclass(frozen=True)
+class BeverlooCondition:
+    """The Beverloo fit of the base runs at one vibration (f [Hz], A [m]) of the level's
+    standard column: fit, mean bulk density [kg/m^3], grain diameter [m], cases."""
+
+    frequency_Hz: float
+    amplitude_m: float
+    fit: BeverlooFit
+    bulk_density_kg_m3: float
+    grain_diameter_m: float
+    cases: list
+
+
+def beverloo_fits(cases) -> dict:
+    """{(f, A): BeverlooCondition} for each vibration with >= 3 orifices among the base,
+    unblocked runs of the standard grain count that have a flow rate."""
+    base = [c for c in cases if is_base(c)]
+    if not cases:
+        return {}
+    n_main = standard_grain_count(cases)
+    out = {}
     for key in sorted({(c["frequency_Hz"], c["amplitude_m"]) for c in base}):
         sel = [c for c in base if (c["frequency_Hz"], c["amplitude_m"]) == key and c["n_grains"] == n_main
-               and np.isfinite(c["flow_rate_kg_per_s"]) and not c["blocked"]]
+               and c["flow_rate_kg_per_s"] is not None and not c["blocked"]]
         if len({c["orifice_diameter_m"] for c in sel}) >= 3:
-            rho = float(np.nanmean([c["bulk_density_kg_m3"] for c in sel]))
+            rho = float(np.nanmean([_num(c["bulk_density_kg_m3"]) for c in sel]))
+            d_grain = sel[0]["grain_diameter_m"]
             try:
-                bev[key] = (fit_beverloo([c["orifice_diameter_m"] for c in sel],
-                                         [c["flow_rate_kg_per_s"] for c in sel], rho, d_grain), rho, sel)
+                fit = fit_beverloo([c["orifice_diameter_m"] for c in sel], [c["flow_rate_kg_per_s"] for c in sel],
+                                   rho, d_grain)
             except (ValueError, RuntimeError):
-                pass
-    bev_static = bev.get((0.0, 0.0))
+                continue
+            out[key] = BeverlooCondition(key[0], key[1], fit, rho, d_grain, sel)
+    return out
 
-    cases = [dict(frequency_Hz=c["frequency_Hz"], amplitude_m=c["amplitude_m"],
-                  orifice_diameter_m=c["orifice_diameter_m"],
-                  flow_rate_kg_per_s=_finite(c["flow_rate_kg_per_s"]), regime=c["regime"],
-                  wall_shear_rate_per_s=_finite(c["wall_shear_rate_per_s"]),
-                  wall_shear_rate_estimate_per_s=c["wall_shear_rate_estimate_per_s"],
-                  gravity_shear_rate_per_s=_finite(c["gravity_shear_rate_per_s"]),
-                  regime_exponent=_finite(c["regime_exponent"]),
-                  regime_exponent_se=_finite(c["regime_exponent_se"]),
-                  apparent_over_bed_before_open=_finite(c["apparent_over_bed_before_open"]),
-                  wall_fraction_before_open=_finite(c["wall_fraction_before_open"]),
-                  wall_fraction_during_discharge=_finite(c["wall_fraction_during_discharge"]),
-                  friction_wall=c["friction_wall"], restitution_normal=c["restitution_normal"],
-                  friction_grain=c["friction_grain"], vibrate_during_fill=c["vibrate_during_fill"],
-                  bed_mass_kg=c["bed_mass_kg"], bulk_density_kg_m3=_finite(c["bulk_density_kg_m3"]),
-                  blocked=c["blocked"], label=c["label"], state_id=c["state_id"],
-                  max_overlap_over_radius=c["max_overlap_over_radius"],
-                  fraction_samples_overlap_over_01r=c["fraction_samples_overlap_over_0.1r"],
-                  cpu_time_s=c["cpu_time_s"])
-             for c in sorted(runs, key=lambda c: (c["frequency_Hz"], c["amplitude_m"], c["friction_wall"],
-                                                  c["orifice_diameter_m"]))]
 
-    # report rows
-    report = []
-    rho_static = float(np.nanmean([c["bulk_density_kg_m3"] for c in static_fill])) if static_fill else float("nan")
-    W_box = runs[0]["box_width_m"]
-    if j_static is not None:
-        r = j_static.ratio_at_max
-        saturates = math.isfinite(j_static.saturation_mass_kg)
-        report.append(_row(f"static walls ({static_fill[0]['n_grains']} grains, {len(static_fill)} run(s)): "
-                           "Janssen screening (1/M_s > 2 se, i.e. M_app bends below M)",
-                           "Janssen curve (Fig. 2)", f"M_app/M = {r:.3f} at M = {1e3 * max(Ms_M):.1f} g; "
-                           f"M_s = {1e3 * j_static.saturation_mass_kg:.1f} ± {1e3 * j_static.saturation_mass_se_kg:.1f} g"
-                           if saturates else f"M_app/M = {r:.3f}, no significant saturation", None,
-                           "1/M_s > 2 se", "reproduced" if saturates and r < 1 else "not reproduced"))
-        if saturates and rho_static > 0:
-            lam = j_static.saturation_mass_kg / (rho_static * W_box ** 2)
-            report.append(_row("static walls: Janssen length lambda/W = M_s/(rho_B W^3)",
-                               "no value (figure, x5 scaled)", round(lam / W_box, 2), None, None, "no paper value"))
-    if j_vib is not None:
-        r = j_vib.ratio_at_max
-        report.append(_row("vibrating fill (20 Hz / 1.5 mm): M_app/M of the full column", "1 (hydrostatic, Fig. 2)",
-                           round(r, 3), round(r - 1, 3), f"±{HYDROSTATIC_TOLERANCE:g}",
-                           "reproduced" if j_vib.hydrostatic else "not reproduced"))
+#: the keys of each case kept in summary.json
+CASE_KEYS = ("frequency_Hz", "amplitude_m", "orifice_diameter_m", "flow_rate_kg_per_s", "regime",
+             "wall_shear_rate_per_s", "wall_shear_rate_estimate_per_s", "gravity_shear_rate_per_s",
+             "regime_exponent", "regime_exponent_se", "apparent_over_bed_before_open",
+             "wall_fraction_before_open", "wall_fraction_during_discharge", "friction_wall",
+             "restitution_normal", "friction_grain", "vibrate_during_fill", "bed_mass_kg",
+             "bulk_density_kg_m3", "blocked", "label", "state_id", "max_overlap_over_radius",
+             "fraction_samples_overlap_over_01r", "cpu_time_s")
+
+NOTES = ("M_s is the fitted Janssen saturation mass; None means hydrostatic (1/M_s compatible with 0) "
+         "or not enough data. The Janssen 'vibrating' fit uses runs poured with vibrating walls "
+         "(vibrate_during_fill). Regime from the exponent n of W ~ M_in^n over "
+         f"{REGIME_WINDOW[0]:.0%}-{REGIME_WINDOW[1]:.0%} of the bed discharged.")
+
+
+def summary_cases(cases) -> list:
+    """The cases as summary.json lists them: labelled, sorted by (f, A, wall friction, D)."""
+    if not cases:
+        return []
+    n_main = standard_grain_count(cases)
+    out = []
+    for c in sorted(cases, key=lambda c: (c["frequency_Hz"], c["amplitude_m"], c["friction_wall"],
+                                          c["orifice_diameter_m"])):
+        d = {k: c.get(k) for k in CASE_KEYS}
+        d["label"] = case_label(c, n_main)
+        out.append(d)
+    return out
+
+
+def _report(cases, static: JanssenSet, vib: JanssenSet, bev_static) -> list:
+    """The report rows of the level's runs (the box-size study adds its own)."""
+    rows = []
+    j = static.fit
+    if j is not None:
+        r = j.ratio_at_max
+        saturates = math.isfinite(j.saturation_mass_kg)
+        ours = (f"M_app/M = {r:.3f} at M = {1e3 * max(static.poured_mass_kg):.1f} g; "
+                f"M_s = {1e3 * j.saturation_mass_kg:.1f} ± {1e3 * j.saturation_mass_se_kg:.1f} g"
+                if saturates else f"M_app/M = {r:.3f}, no significant saturation")
+        rows.append(row(f"static walls ({static.cases[0]['n_grains']} grains, {len(static.cases)} run(s)): "
+                        "Janssen screening (1/M_s > 2 se, i.e. M_app bends below M)",
+                        PAPER["janssen_static"], ours, holds=saturates and r < 1, headline="janssen_static"))
+        rho = float(np.nanmean([_num(c["bulk_density_kg_m3"]) for c in static.cases]))
+        if saturates and rho > 0:
+            W_box = DEFAULTS.box_width_m
+            lam = j.saturation_mass_kg / (rho * W_box ** 2)
+            rows.append(row("static walls: Janssen length lambda/W = M_s/(rho_B W^3)", None, round(lam / W_box, 2),
+                            headline="janssen_length_over_width",
+                            note="the seed shows M_app(M) only as a figure, with the simulation scaled x5"))
+    if vib.fit is not None:
+        rows.append(row("vibrating fill (20 Hz / 1.5 mm): M_app/M of the full column", PAPER["hydrostatic_fill"],
+                        vib.fit.ratio_at_max, headline="hydrostatic_fill"))
     for c in cases:
         if c["frequency_Hz"] > 0 and not c["vibrate_during_fill"] and c["friction_wall"] > 0:
             r = c["apparent_over_bed_before_open"]
             if r is not None:
-                report.append(_row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: bottom mass / bed before opening",
-                                   "1 (Fig. 5, hydrostatic before opening)", round(r, 3), round(r - 1, 3),
-                                   f"±{HYDROSTATIC_TOLERANCE:g}",
-                                   "reproduced" if abs(r - 1) <= HYDROSTATIC_TOLERANCE else "not reproduced"))
+                rows.append(row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: bottom mass / bed before "
+                                "opening", PAPER["bottom_before_open"], r,
+                                headline=f"bottom_before_open_{_case_key(c)}"))
     if bev_static is not None:
-        f = bev_static[0]
-        report.append(_row("Beverloo C (static walls)", "0.55-0.65 (literature; seed's value only in its Fig. 4)",
-                           round(f.C, 3), None, "0.55-0.65",
-                           "reproduced" if 0.55 <= f.C <= 0.65 else "not reproduced"))
-        report.append(_row("Beverloo k (static walls)", "1-3 (literature)", round(f.k, 3), None, "1-3",
-                           "reproduced" if 1 <= f.k <= 3 else "not reproduced"))
-    expected = {(20.0, 0.0015): "beverloo", (50.0, 0.003): "torricelli", (50.0, 0.002): "torricelli",
-                (0.0, 0.0): "beverloo"}
+        f = bev_static.fit
+        rows.append(row("Beverloo C (static walls)", PAPER["beverloo_C"], f.C, headline="beverloo_C",
+                        ours_text=f"{f.C:.3f} ± {f.C_se:.3f}"))
+        rows.append(row("Beverloo k (static walls)", PAPER["beverloo_k"], f.k, headline="beverloo_k",
+                        ours_text=f"{f.k:.3f} ± {f.k_se:.3f}"))
     for c in cases:
         key = (c["frequency_Hz"], c["amplitude_m"])
-        if key in expected and c["regime"] != "undetermined":
-            exp = expected[key] if c["friction_wall"] > 0 else "beverloo (only slightly bent, Fig. 7)"
-            ok = c["regime"] == expected[key]
-            report.append(_row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: discharge regime "
-                               f"(n in W ~ M_in^n = {c['regime_exponent']:.2f} ± {c['regime_exponent_se']:.2f})"
-                               if c["regime_exponent"] is not None
-                               else f"{c['label']}: discharge regime", exp, c["regime"], None,
-                               f"n > {TORRICELLI_EXPONENT_THRESHOLD:g} and > 3 se = torricelli",
-                               "reproduced" if ok else "not reproduced"))
-    for key, paper in (((20.0, 0.0015), 8.0), ((50.0, 0.003), 38.0)):
+        if key in REGIME_CLAIMS and c["regime"] != "undetermined":
+            claim = PAPER[REGIME_CLAIMS[key]] if c["friction_wall"] > 0 else PAPER["regime_frictionless"]
+            expected = PAPER[REGIME_CLAIMS[key]].text
+            quantity = (f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: discharge regime "
+                        f"(n in W ~ M_in^n = {c['regime_exponent']:.2f} ± {c['regime_exponent_se']:.2f})"
+                        if c["regime_exponent"] is not None else f"{c['label']}: discharge regime")
+            rows.append(row(quantity, claim, c["regime"], ours_text=c["regime"], holds=c["regime"] == expected,
+                            headline=f"regime_{_case_key(c)}"))
+    for key, name in SHEAR_VALUES.items():
         sel = [c for c in cases if (c["frequency_Hz"], c["amplitude_m"]) == key and c["wall_shear_rate_per_s"]]
         if sel:
             v = float(np.mean([c["wall_shear_rate_per_s"] for c in sel]))
-            report.append(_row(f"wall-induced shear rate at {key[0]:g} Hz / {1e3 * key[1]:g} mm [1/s] (measured)",
-                               f"{paper:g} (estimate 4 v_wall/W)", round(v, 2), round(v - paper, 2), "±50 %",
-                               "reproduced" if abs(v - paper) <= 0.5 * paper else "not reproduced"))
-    for key, paper_txt, want in (((20.0, 0.0015), "walls recover weight after opening (Fig. 5)", True),
-                                 ((50.0, 0.003), "walls never recover weight (Fig. 6)", False),
-                                 ((0.0, 0.0), "static walls carry weight throughout (Janssen)", None)):
+            rows.append(row(f"wall-induced shear rate at {key[0]:g} Hz / {1e3 * key[1]:g} mm [1/s] (measured)",
+                            PAPER[name], v, headline=name,
+                            note=f"the seed's value is its estimate 4 v_wall/W "
+                                 f"(= {sel[0]['wall_shear_rate_estimate_per_s']:.1f} 1/s for our box); ours is "
+                                 "the measured amplitude of dv_x/dx - dv_y/dy"))
+    for key, (name, want) in WALL_CLAIMS.items():
         sel = [c for c in cases if (c["frequency_Hz"], c["amplitude_m"]) == key and c["friction_wall"] > 0
                and c["wall_fraction_during_discharge"] is not None and c["wall_fraction_before_open"] is not None]
         for c in sel[:1]:
             before, during = c["wall_fraction_before_open"], c["wall_fraction_during_discharge"]
-            rise = during - before
-            recovered = rise > WALL_RECOVERY_THRESHOLD
-            verdict = ("no paper value" if want is None else
-                       "reproduced" if recovered == want else "not reproduced")
-            report.append(_row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: wall-borne fraction of the "
-                               "mass inside, before opening -> during discharge", paper_txt,
-                               f"{before:.3f} -> {during:.3f}", round(rise, 3),
-                               f"rise > {WALL_RECOVERY_THRESHOLD:g} = walls recover weight", verdict))
+            recovered = during - before > WALL_RECOVERY_THRESHOLD
+            rows.append(row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: wall-borne fraction of the "
+                            "mass inside, before opening -> during discharge",
+                            PAPER[name] if name else None, during - before,
+                            ours_text=f"{before:.3f} -> {during:.3f}",
+                            holds=None if want is None else recovered == want,
+                            headline=f"walls_after_opening_{_case_key(c)}",
+                            note=f"rise {during - before:+.3f}" + ("" if name else
+                                                                    "; static walls carry weight throughout "
+                                                                    "(Janssen), the seed gives no number")))
+    return rows
 
-    box = load_box_size_study(out_root)
-    if box is not None:
-        report += box_size_rows(box)
 
-    cpu = float(sum(c["cpu_time_s"] for c in runs))
-    psteps = float(sum(c["particle_steps"] for c in runs))
-    fig_paths = figs.draw_all(out_root, runs, (Ms_M, Ms_Ma, j_static), (Mv_M, Mv_Ma, j_vib), bev)
-    summary = dict(
-        scenario="vibrating_silo",
-        level=sorted(levels)[0] if len(levels) == 1 else sorted(levels),
-        janssen_Ms_static_kg=_finite(j_static.saturation_mass_kg) if j_static else None,
-        janssen_Ms_static_se_kg=_finite(j_static.saturation_mass_se_kg) if j_static else None,
-        janssen_Ms_vibrating_kg=(_finite(j_vib.saturation_mass_kg) if j_vib else None),
-        janssen_Ms_vibrating_se_kg=(_finite(j_vib.saturation_mass_se_kg) if j_vib else None),
-        janssen_vibrating_hydrostatic=(j_vib.hydrostatic if j_vib else None),
-        janssen_ratio_static=(j_static.ratio_at_max if j_static else None),
-        janssen_ratio_vibrating=(j_vib.ratio_at_max if j_vib else None),
-        beverloo_C=_finite(bev_static[0].C) if bev_static else None,
-        beverloo_C_se=_finite(bev_static[0].C_se) if bev_static else None,
-        beverloo_k=_finite(bev_static[0].k) if bev_static else None,
-        beverloo_k_se=_finite(bev_static[0].k_se) if bev_static else None,
-        beverloo_fits={f"{k[0]:g}Hz_{1e3 * k[1]:g}mm": dict(C=_finite(v[0].C), C_se=_finite(v[0].C_se),
-                                                            k=_finite(v[0].k), k_se=_finite(v[0].k_se),
-                                                            bulk_density_kg_m3=v[1], n_orifices=v[0].n_points)
+def summarize(cases) -> Summary:
+    """Every case of a results folder -> summary.json's numbers (Janssen fits of the still
+    and the vibrating fill, Beverloo fits, the labelled cases, notes) and the report rows."""
+    if not cases:
+        raise ValueError("summarize: no vibrating_silo case")
+    static, vib = janssen_sets(cases)
+    bev = beverloo_fits(cases)
+    bev_static = bev.get((0.0, 0.0))
+    listed = summary_cases(cases)
+    js, jv = static.fit, vib.fit
+    numbers = dict(
+        janssen_Ms_static_kg=_finite_or_none(js.saturation_mass_kg) if js else None,
+        janssen_Ms_static_se_kg=_finite_or_none(js.saturation_mass_se_kg) if js else None,
+        janssen_Ms_vibrating_kg=_finite_or_none(jv.saturation_mass_kg) if jv else None,
+        janssen_Ms_vibrating_se_kg=_finite_or_none(jv.saturation_mass_se_kg) if jv else None,
+        janssen_vibrating_hydrostatic=jv.hydrostatic if jv else None,
+        janssen_ratio_static=js.ratio_at_max if js else None,
+        janssen_ratio_vibrating=jv.ratio_at_max if jv else None,
+        beverloo_C=_finite_or_none(bev_static.fit.C) if bev_static else None,
+        beverloo_C_se=_finite_or_none(bev_static.fit.C_se) if bev_static else None,
+        beverloo_k=_finite_or_none(bev_static.fit.k) if bev_static else None,
+        beverloo_k_se=_finite_or_none(bev_static.fit.k_se) if bev_static else None,
+        beverloo_fits={f"{k[0]:g}Hz_{1e3 * k[1]:g}mm": dict(C=_finite_or_none(v.fit.C),
+                                                            C_se=_finite_or_none(v.fit.C_se),
+                                                            k=_finite_or_none(v.fit.k), k_se=_finite_or_none(v.fit.k_se),
+                                                            bulk_density_kg_m3=v.bulk_density_kg_m3,
+                                                            n_orifices=v.fit.n_points)
                        for k, v in bev.items()},
-        cases=cases,
-        cpu_time_s=cpu,
-        particle_steps_per_s=psteps / cpu if cpu > 0 else None,
-        n_runs=len(runs),
-        figures=fig_paths,
-        report=report,
-        notes=("M_s is the fitted Janssen saturation mass; None means hydrostatic (1/M_s compatible with 0) "
-               "or not enough data. The Janssen 'vibrating' fit uses runs poured with vibrating walls "
-               "(vibrate_during_fill). Regime from the exponent n of W ~ M_in^n over "
-               f"{REGIME_WINDOW[0]:.0%}-{REGIME_WINDOW[1]:.0%} of the bed discharged."),
+        cases=listed,
+        notes=NOTES,
     )
-    io.write_json(os.path.join(root, "summary.json"), summary)
-    return summary
+    return Summary(numbers=numbers, report=_report(listed, static, vib, bev_static))
 
 
-# ---- the box-size study (yade_scripts/tables/vibrating_silo.box_size.table) ------------------
-
+# ---------------------------------------------------------------------------------------
+# the box-size study (yade_scripts/tables/vibrating_silo.box_size.table; seed Figs. 9-10)
+# ---------------------------------------------------------------------------------------
 def scaled_flow_rate(flow_rate_kg_per_s, static_rate_kg_per_s: float, wall_shear_rate_per_s: float):
     """Seed 003 Fig. 10: (W − W_static) / γ̇_wall [kg] — the flow rate beyond the
     static-wall rate per unit wall-induced shear rate [1/s]."""
@@ -682,144 +892,133 @@ def early_flow_rate(t, discharged, t_open: float, window=STUDY_RATE_WINDOW_S) ->
     return float(np.polyfit(t[sel], m[sel], 1)[0])
 
 
-def box_size_study(out_root: str) -> dict:
-    """Seed 003 Figs. 9-10: flow rate against bottom pressure in two box sizes at the
-    same vibration, from every completed run under ``out_root/vibrating_silo/runs``
-    (the table vibrating_silo.box_size.table).  Per run: box width [m], grains, f, A,
-    mean flow rate over STUDY_RATE_WINDOW_S [kg/s] (and the level's rate over the mass
-    window when reached), regime (exponent n ± se), measured wall shear rate [1/s]
-    (and 4 v_wall / W), the static-wall rate of the same box and orifice when the
-    folder has that run; the scaled rate (W − W_static)/γ̇_wall of Fig. 10.  Writes
-    ``box_size_study.json`` and ``figures/fig9_box_size.{csv,png}`` and
-    ``figures/fig10_scaled_rate.{csv,png}``; returns the dict."""
-    from analysis.figures import vibrating_silo as figs
-    root = os.path.join(out_root, "vibrating_silo")
-    runs = []
-    for path in sorted(glob.glob(os.path.join(root, "runs", "*.h5"))):
-        try:
-            rec = io.read_run(path, scenario="vibrating_silo")
-        except io.RunFileError:
-            continue
-        c = run_numbers(rec)
-        c.update(box_width_m=float(rec.params["box_width_m"]), n_grains=int(rec.params["n_grains"]),
-                 cpu_time_s=float(rec.attrs["cpu_time_s"]),
-                 early_rate_kg_per_s=early_flow_rate(rec.time, rec.time_series["discharged_mass"].data,
-                                                     float(rec.attrs["outlet_open_time_s"])),
-                 discharged_fraction=float(rec.time_series["discharged_mass"].data[-1] / rec.attrs["bed_mass_kg"]))
-        runs.append(c)
-    if not runs:
-        raise io.RunFileError(f"{root}/runs: no completed vibrating_silo run files")
-    # static-wall rate of the run's twin: every parameter the same but the vibration (a
-    # folder may also hold e.g. the quick table's shorter or frictionless static runs);
-    # without a twin, the static run of the other box (Beverloo: the rate depends on the
-    # orifice, not on the box width) with the same fill, and ``static_rate_from`` says so
-    def twin_key(c, with_box=True):
-        k = (c["orifice_diameter_m"], c["friction_wall"], c["friction_grain"], c["restitution_normal"],
-             c["vibrate_during_fill"] and c["frequency_Hz"] > 0, c["grains_per_mm2"])
-        return k + ((c["box_width_m"], c["n_grains"]) if with_box else ())
+def _twin_key(c, with_box=True):
+    """Every parameter of a study run but the vibration (and, optionally, the box)."""
+    k = (c["orifice_diameter_m"], c["friction_wall"], c["friction_grain"], c["restitution_normal"],
+         c["vibrate_during_fill"] and c["frequency_Hz"] > 0, c["grains_per_mm2"])
+    return k + ((c["box_width_m"], c["n_grains"]) if with_box else ())
 
-    for c in runs:
-        c["grains_per_mm2"] = round(c["n_grains"] / c["box_width_m"] ** 2 * 1e-6, 3)   # the column height at one grain size
-    static_runs = [c for c in runs if c["frequency_Hz"] == 0 and np.isfinite(c["early_rate_kg_per_s"])]
+
+def study_case(run) -> dict:
+    """:func:`analyze_run` of a box-size study run plus its early flow rate
+    (:data:`STUDY_RATE_WINDOW_S`), the fraction of its bed discharged and its grains per
+    mm^2 of the box (the column height at one grain size)."""
+    c = analyze_run(run)
+    out_m = run.time_series["discharged_mass"].data
+    c.update(early_rate_kg_per_s=_finite_or_none(early_flow_rate(run.time, out_m,
+                                                                 float(run.attrs["outlet_open_time_s"]))),
+             discharged_fraction=float(out_m[-1] / run.attrs["bed_mass_kg"]),
+             grains_per_mm2=round(c["n_grains"] / c["box_width_m"] ** 2 * 1e-6, 3))
+    return c
+
+
+def _static_rate(c, static_runs):
+    """The static-wall early rate of the run's twin (every parameter the same but the
+    vibration; a folder may also hold e.g. the quick table's shorter or frictionless
+    static runs); without one, the static run of the other box with the same fill
+    (Beverloo: the rate depends on the orifice, not on the box width).  Returns
+    (rate [kg/s] or None, "same box" / "other box" / None)."""
+    same = [s["early_rate_kg_per_s"] for s in static_runs if _twin_key(s) == _twin_key(c)]
+    other = [s["early_rate_kg_per_s"] for s in static_runs
+             if _twin_key(s, False) == _twin_key(c, False) and s["box_width_m"] != c["box_width_m"]]
+    if len(same) > 1 or (not same and len(other) > 1):
+        raise ValueError(f"box_size study: {len(same) or len(other)} static runs match run {c['state_id']}; "
+                         "keep one per box in the study folder")
+    if same:
+        return same[0], "same box"
+    return (other[0], "other box") if other else (None, None)
+
+
+def _ratio(a, b):
+    return a / b if a and b else None
+
+
+def build_box_size(runs) -> dict:
+    """Seed 003 Figs. 9-10: flow rate in two box sizes at the same vibration, from the run
+    records of the table vibrating_silo.box_size.table (pure: records in, dict out).
+
+    ``runs``: per run its box width [m], grains, f, A, the early flow rate over
+    :data:`STUDY_RATE_WINDOW_S` [kg/s] (and the level's rate over the mass window when
+    reached), regime (exponent n ± se), measured wall shear rate [1/s] (and 4 v_wall/W),
+    the static-wall rate of the same box and orifice (``static_rate_from`` says where
+    from) and the scaled rate (W − W_static)/γ̇_wall of Fig. 10 with both shear rates.
+    ``comparison``: large box / small box at the same vibration (flow rate, wall shear
+    rate, scaled rates); None without such a pair.
+    """
+    cases = [study_case(r) for r in runs]
+    if not cases:
+        raise ValueError("box_size study: no run")
+    static_runs = [c for c in cases if c["frequency_Hz"] == 0 and c["early_rate_kg_per_s"] is not None]
     rows = []
-    for c in sorted(runs, key=lambda c: (c["box_width_m"], c["frequency_Hz"], c["amplitude_m"])):
-        same = [s_["early_rate_kg_per_s"] for s_ in static_runs if twin_key(s_) == twin_key(c)]
-        other = [s_["early_rate_kg_per_s"] for s_ in static_runs
-                 if twin_key(s_, False) == twin_key(c, False) and s_["box_width_m"] != c["box_width_m"]]
-        if len(same) > 1 or (not same and len(other) > 1):
-            raise ValueError(f"box_size_study: {len(same) or len(other)} static runs match run {c['state_id']}; "
-                             "keep one per box in the study folder")
-        w_static = same[0] if same else (other[0] if other else None)
-        static_from = "same box" if same else ("other box" if other else None)
-        g = c["wall_shear_rate_per_s"]
-        ok = w_static is not None and np.isfinite(c["early_rate_kg_per_s"]) and c["frequency_Hz"] > 0
-        scaled = float(scaled_flow_rate(c["early_rate_kg_per_s"], w_static, g)) if ok and g > 0 else None
-        g_est = c["wall_shear_rate_estimate_per_s"]
-        scaled_est = float(scaled_flow_rate(c["early_rate_kg_per_s"], w_static, g_est)) if ok and g_est > 0 else None
-        c["scaled_flow_rate_kg"] = scaled
-        c["static_rate_kg_per_s"] = w_static
+    for c in sorted(cases, key=lambda c: (c["box_width_m"], c["frequency_Hz"], c["amplitude_m"])):
+        w_static, static_from = _static_rate(c, static_runs)
+        w = c["early_rate_kg_per_s"]
+        ok = w_static is not None and w is not None and c["frequency_Hz"] > 0
+        g, g_est = c["wall_shear_rate_per_s"], c["wall_shear_rate_estimate_per_s"]
+        scaled = float(scaled_flow_rate(w, w_static, g)) if ok and g and g > 0 else None
+        scaled_est = float(scaled_flow_rate(w, w_static, g_est)) if ok and g_est > 0 else None
         rows.append(dict(box_width_m=c["box_width_m"], n_grains=c["n_grains"], frequency_Hz=c["frequency_Hz"],
                          amplitude_m=c["amplitude_m"], orifice_diameter_m=c["orifice_diameter_m"],
-                         flow_rate_kg_per_s=_finite(c["flow_rate_kg_per_s"]), regime=c["regime"],
-                         regime_exponent=_finite(c["regime_exponent"]),
-                         regime_exponent_se=_finite(c["regime_exponent_se"]),
-                         wall_shear_rate_per_s=_finite(g),
-                         wall_shear_rate_estimate_per_s=c["wall_shear_rate_estimate_per_s"],
-                         early_rate_kg_per_s=_finite(c["early_rate_kg_per_s"]),
-                         discharged_fraction=c["discharged_fraction"],
+                         flow_rate_kg_per_s=c["flow_rate_kg_per_s"], regime=c["regime"],
+                         regime_exponent=c["regime_exponent"], regime_exponent_se=c["regime_exponent_se"],
+                         wall_shear_rate_per_s=g, wall_shear_rate_estimate_per_s=g_est,
+                         early_rate_kg_per_s=w, discharged_fraction=c["discharged_fraction"],
                          static_rate_kg_per_s=w_static, static_rate_from=static_from, scaled_flow_rate_kg=scaled,
                          scaled_flow_rate_estimate_kg=scaled_est,
                          bed_mass_kg=c["bed_mass_kg"], state_id=c["state_id"], cpu_time_s=c["cpu_time_s"]))
-    figures = figs.draw_box_size_study(out_root, runs)
     vib = [r for r in rows if r["frequency_Hz"] > 0]
     widths = sorted({r["box_width_m"] for r in vib})
     comparison = None
     if len(widths) == 2:
         small, large = ([r for r in vib if r["box_width_m"] == w] for w in widths)
-        same = [(a, b) for a in small for b in large
-                if (a["frequency_Hz"], a["amplitude_m"], a["orifice_diameter_m"])
-                == (b["frequency_Hz"], b["amplitude_m"], b["orifice_diameter_m"])]
-        same = [(a, b) for a, b in same if a["early_rate_kg_per_s"] and b["early_rate_kg_per_s"]]
-        if same:
-            a, b = same[0]
-            comparison = dict(small_box_m=widths[0], large_box_m=widths[1],
-                              rate_window_s=list(STUDY_RATE_WINDOW_S),
+        pairs = [(a, b) for a in small for b in large
+                 if (a["frequency_Hz"], a["amplitude_m"], a["orifice_diameter_m"])
+                 == (b["frequency_Hz"], b["amplitude_m"], b["orifice_diameter_m"])
+                 and a["early_rate_kg_per_s"] and b["early_rate_kg_per_s"]]
+        if pairs:
+            a, b = pairs[0]
+            comparison = dict(small_box_m=widths[0], large_box_m=widths[1], rate_window_s=list(STUDY_RATE_WINDOW_S),
                               large_over_small_flow_rate=b["early_rate_kg_per_s"] / a["early_rate_kg_per_s"],
-                              large_over_small_wall_shear_rate=(b["wall_shear_rate_per_s"] / a["wall_shear_rate_per_s"]
-                                                                if a["wall_shear_rate_per_s"] else None),
+                              large_over_small_wall_shear_rate=_ratio(b["wall_shear_rate_per_s"],
+                                                                      a["wall_shear_rate_per_s"]),
                               # Fig. 10: (W - W_static) / shear rate, large / small (1 = collapse)
-                              scaled_rate_ratio_measured_shear=(b["scaled_flow_rate_kg"] / a["scaled_flow_rate_kg"]
-                                                                if a["scaled_flow_rate_kg"] and b["scaled_flow_rate_kg"]
-                                                                else None),
-                              scaled_rate_ratio_estimated_shear=(
-                                  b["scaled_flow_rate_estimate_kg"] / a["scaled_flow_rate_estimate_kg"]
-                                  if a["scaled_flow_rate_estimate_kg"] and b["scaled_flow_rate_estimate_kg"] else None))
-    summary = dict(scenario="vibrating_silo", study="box_size", runs=rows, comparison=comparison,
-                   figures=figures, cpu_time_s=float(sum(r["cpu_time_s"] for r in rows)), nproc=os.cpu_count())
-    io.write_json(studies.results_path(out_root, "vibrating_silo", "box_size"), summary)
-    return summary
+                              scaled_rate_ratio_measured_shear=_ratio(b["scaled_flow_rate_kg"],
+                                                                      a["scaled_flow_rate_kg"]),
+                              scaled_rate_ratio_estimated_shear=_ratio(b["scaled_flow_rate_estimate_kg"],
+                                                                       a["scaled_flow_rate_estimate_kg"]))
+    return dict(runs=rows, comparison=comparison, cpu_time_s=float(sum(r["cpu_time_s"] for r in rows)))
 
 
-BOX_STUDY_KEYS = ("runs", "comparison")
-
-
-def load_box_size_study(out_root: str):
-    """The box-size study's summary (this folder's ``box_size_study.json`` or the stored
-    copy ``docs/studies/vibrating_silo_box_size.json``; ``source`` says which), or None."""
-    return studies.load(out_root, "vibrating_silo", "box_size", BOX_STUDY_KEYS)
-
-
-def store_box_size_study(out_root: str, stored_on: str, commit: str) -> str:
-    return studies.store(out_root, "vibrating_silo", "box_size", BOX_STUDY_KEYS, stored_on, commit)
-
-
-#: Fig. 10 collapse: the two boxes' scaled rates agree to this relative difference
-COLLAPSE_TOLERANCE_REL = 0.2
-
-
-def box_size_rows(study) -> list:
-    """Report rows: the larger box flows slower than the standard one at the same
-    vibration (Fig. 9), and the scaled rates (W − W_static)/γ̇_wall of the two boxes
-    collapse (Fig. 10) — with γ̇_wall = 4 v_wall/W (the seed's estimate; verdict) and with
-    our measured shear-rate amplitude (shown)."""
+def box_size_rows(study: dict) -> list:
+    """Report rows of the box-size study: the larger box flows slower than the standard
+    one at the same vibration (Fig. 9), and the scaled rates (W − W_static)/γ̇_wall of the
+    two boxes collapse (Fig. 10) — with γ̇_wall = 4 v_wall/W (the seed's estimate; verdict)
+    and with our measured shear-rate amplitude (shown)."""
     c = study.get("comparison")
+    src = study.get("source", "")
     if not c:
-        return [_row("box-size study: flow rate in the 1.5x larger box", "lower than in the 0.1 m box (Fig. 9)",
-                     "no pair of boxes at the same vibration", None, "ratio < 1", "not reproduced")]
+        return [row("box-size study: flow rate in the 1.5x larger box", PAPER["box_size_slower"],
+                    "no pair of boxes at the same vibration", holds=False, headline="box_size_flow_rate_ratio",
+                    note=src)]
     r = c["large_over_small_flow_rate"]
-    rows = [_flow_row(c, r, study)]
+    rows = [row(f"box-size study: flow rate, {1e3 * c['large_box_m']:.0f} mm box / {1e3 * c['small_box_m']:.0f} mm "
+                f"box, same vibration (rate over {c['rate_window_s'][0]:g}-{c['rate_window_s'][1]:g} s after opening)",
+                PAPER["box_size_slower"], r, ours_text=f"{r:.3f}", holds=r < 1,
+                headline="box_size_flow_rate_ratio", note=src)]
     est, meas = c.get("scaled_rate_ratio_estimated_shear"), c.get("scaled_rate_ratio_measured_shear")
     if est is not None:
-        rows.append(_row("box-size study: scaled rate (W - W_static)/shear rate, large box / small box",
-                         "collapse (Fig. 10)", f"{est:.3f} with 4 v_wall/W; "
-                         + (f"{meas:.3f} with our measured shear rates" if meas is not None else "measured: n/a")
-                         + f" ({study['source']})", round(est - 1, 3), f"|ratio - 1| < {COLLAPSE_TOLERANCE_REL:g}",
-                         "reproduced" if abs(est - 1) < COLLAPSE_TOLERANCE_REL else "not reproduced"))
+        rows.append(row("box-size study: scaled rate (W - W_static)/shear rate, large box / small box "
+                        "(shear rate 4 v_wall/W)", PAPER["box_size_collapse"], est,
+                        headline="box_size_scaled_rate_ratio",
+                        note=(f"{meas:.3f} with our measured shear rates" if meas is not None
+                              else "measured shear rates: n/a") + f"; {src}"))
     return rows
 
 
-def _flow_row(c, r, study):
-    return _row(f"box-size study: flow rate, {1e3 * c['large_box_m']:.0f} mm box / {1e3 * c['small_box_m']:.0f} mm box, "
-                f"same vibration (rate over {c['rate_window_s'][0]:g}-{c['rate_window_s'][1]:g} s after opening)",
-                "lower in the larger box (Fig. 9)", f"{r:.3f} ({study['source']})", round(r - 1, 3), "ratio < 1",
-                "reproduced" if r < 1 else "not reproduced")
+STUDIES = {
+    "box_size": Study(
+        title="vibrating_silo box-size study (seed 003 Figs. 9-10): a 1.5x larger box at 50 Hz / 2 mm",
+        required_keys=("runs", "comparison"),
+        report_rows=box_size_rows,
+        build=build_box_size),
+}

@@ -1,6 +1,9 @@
 """Tests of the vibrating_silo scenario (seed 003): parameters, geometry, the pure
-analysis functions on synthetic data with known answers, a real YADE check that a
-vibrating panel moves grains, and one real smoke run + analyze()."""
+analysis functions on synthetic data with known answers, the scenario interface and
+the paper table, a real YADE check that a vibrating panel moves grains, and one real
+smoke run through the pipeline (with checks against independent expectations) and the
+box-size study built from it."""
+import copy
 import json
 import math
 import os
@@ -10,6 +13,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from analysis import paper, pipeline, scenario, timeseries
 from analysis import vibrating_silo as V
 from silolib.geometry.box import vibrating_panel_box
 from silolib.params import params_for_level
@@ -186,13 +190,122 @@ def test_shear_rate_helpers():
     assert V.gravity_shear_rate(0.01, 10.0, 0.04) == pytest.approx(0.01 / (10 * np.pi * 0.04 ** 2 / 4) / 0.02)
 
 
-def test_batch_apparent_mass_and_moving_average():
+def test_batch_apparent_mass_and_the_shared_moving_average():
     t = np.linspace(0, 2, 2001)
-    fz = -9.81 * np.where(t <= 1, 0.01, 0.015)
+    fz = -V.GRAVITY * np.where(t <= 1, 0.01, 0.015)
     Ma = V.batch_apparent_mass(t, fz, [1.0, 2.0], 1.0)
     np.testing.assert_allclose(Ma, [0.01, 0.015], rtol=1e-12)
-    x = np.sin(2 * np.pi * 10 * t)
-    assert np.max(np.abs(V.moving_average(t, x, 0.5)[300:-300])) < 0.02
+    assert V.moving_average is timeseries.moving_average      # no local copy left
+
+
+def test_averaging_window_is_15_cycles_within_its_bounds():
+    a = dict(outlet_open_time_s=15.0, vibration_start_s=5.0)
+    assert V.averaging_window_s(dict(frequency_Hz=50.0, amplitude_m=0.003), a) == pytest.approx(0.3)   # 15/50 s
+    assert V.averaging_window_s(dict(frequency_Hz=200.0, amplitude_m=0.001), a) == pytest.approx(0.1)  # floor
+    assert V.averaging_window_s(dict(frequency_Hz=20.0, amplitude_m=0.0015), a) == pytest.approx(0.3)  # cap (0.75)
+    assert V.averaging_window_s(dict(frequency_Hz=0.0, amplitude_m=0.0), a) == pytest.approx(0.1)
+    short = dict(outlet_open_time_s=0.7, vibration_start_s=0.5)                  # a quarter of 0.2 s
+    assert V.averaging_window_s(dict(frequency_Hz=20.0, amplitude_m=0.0015), short) == pytest.approx(0.05)
+
+
+# ---------------------------------------------------------------------------------------
+# the scenario interface, the paper table and the tolerance policy
+# ---------------------------------------------------------------------------------------
+def test_module_implements_the_interface():
+    assert scenario.check_module(V, "vibrating_silo") is V
+    assert scenario.analysis_module("vibrating_silo") is V
+    assert [h.key for h in V.HEADLINES] == ["flow_rate_kg_per_s", "janssen_ratio_top",
+                                            "apparent_over_bed_before_open", "wall_shear_rate_per_s"]
+    assert set(V.STUDIES) == {"box_size"}
+    st = V.STUDIES["box_size"]
+    assert st.required_keys == ("runs", "comparison") and st.build is V.build_box_size
+    assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", "vibrating_silo.box_size.table"))
+
+
+def test_every_paper_entry_names_its_place_in_seed_003():
+    assert len(V.PAPER) >= 15
+    for name, entry in V.PAPER.items():
+        assert entry.source.startswith("seed 003, "), name
+        assert any(w in entry.source for w in ("Sec.", "Fig.")), name
+        if isinstance(entry, paper.PaperValue):
+            assert entry.relative_band <= paper.MAX_PLAIN_RELATIVE_TOLERANCE or entry.wide_reason, name
+    # the claims and values the report picks by (f, A) all exist
+    for names in (V.REGIME_CLAIMS.values(), V.SHEAR_VALUES.values()):
+        assert set(names) <= set(V.PAPER)
+    assert V.PAPER["wall_shear_rate_20Hz"].value == 8.0 and V.PAPER["wall_shear_rate_50Hz"].value == 38.0
+
+
+def test_wall_shear_rate_verdicts_under_the_policy():
+    # quick level (docs/vibrating_silo.md): 7.1 1/s at 20 Hz / 1.5 mm, 26.2 1/s at 50 Hz / 3 mm;
+    # under the old +-50 % both were "reproduced", under +-25 % only the first is
+    assert V.PAPER["wall_shear_rate_20Hz"].verdict(7.1) == paper.REPRODUCED
+    assert V.PAPER["wall_shear_rate_50Hz"].verdict(26.2) == paper.NOT_REPRODUCED
+    assert V.PAPER["wall_shear_rate_50Hz"].verdict(28.5) == paper.REPRODUCED          # 38 - 25 %
+    assert V.PAPER["hydrostatic_fill"].verdict(1.051) == paper.REPRODUCED
+    assert V.PAPER["hydrostatic_fill"].verdict(1.111) == paper.NOT_REPRODUCED
+    assert V.PAPER["beverloo_C"].verdict(0.504) == paper.NOT_REPRODUCED
+
+
+def _case(**kw):
+    c = dict(frequency_Hz=0.0, amplitude_m=0.0, orifice_diameter_m=0.055, friction_wall=0.3,
+             restitution_normal=V.DEFAULTS.restitution_normal, friction_grain=V.DEFAULTS.friction_grain,
+             box_width_m=V.DEFAULTS.box_width_m, n_grains=2000, vibrate_during_fill=False)
+    c.update(kw)
+    return c
+
+
+def test_base_runs_and_labels_follow_the_parameter_defaults():
+    assert V.DEFAULTS == VibratingSiloParams()
+    assert V.is_base(_case())
+    assert not V.is_base(_case(restitution_normal=0.7))
+    assert not V.is_base(_case(friction_grain=0.5))
+    assert not V.is_base(_case(friction_wall=0.0))
+    assert not V.is_base(_case(box_width_m=0.15))
+    assert V.case_label(_case(restitution_normal=0.7, friction_grain=0.5)) == "static, e=0.7, mu=0.5"
+    assert V.case_label(_case(frequency_Hz=50.0, amplitude_m=0.003, n_grains=4000), 2000) == \
+        "50 Hz / 3 mm, 4000 grains"
+    assert V.standard_grain_count([_case(), _case(), _case(n_grains=4000)]) == 2000
+
+
+def test_summarize_fits_janssen_and_beverloo_on_synthetic_cases():
+    """Cases with known answers: a still-filled column following Janssen (M_s = 16 g), a
+    hydrostatic vibrating fill, and three static orifices on Beverloo's law (C = 0.58, k = 1.6)."""
+    rho, d = 9.6, 9.3e-3
+    M = np.linspace(0.003, 0.027, 9)
+    common = dict(bed_mass_kg=0.0137, bulk_density_kg_m3=rho, grain_diameter_m=d, blocked=False,
+                  regime="beverloo", regime_exponent=0.0, regime_exponent_se=0.05, wall_shear_rate_per_s=0.0,
+                  wall_shear_rate_estimate_per_s=0.0, gravity_shear_rate_per_s=None, flow_rate_se_kg_per_s=1e-5,
+                  apparent_over_bed_before_open=1.0, wall_fraction_before_open=0.0,
+                  wall_fraction_during_discharge=0.0, max_overlap_over_radius=0.05,
+                  fraction_samples_overlap_over_01r=0.0, cpu_time_s=1.0)
+    cases = []
+    for k, D in enumerate((0.045, 0.055, 0.065)):
+        cases.append(_case(**common, state_id=f"s{k}", orifice_diameter_m=D, pour_mass_kg=list(M),
+                           pour_apparent_mass_kg=list(V.janssen_apparent_mass(M, 0.016)),
+                           flow_rate_kg_per_s=float(V.beverloo_rate(D, 0.58, 1.6, rho, d))))
+    cases.append(_case(**dict(common, wall_shear_rate_per_s=7.1, wall_shear_rate_estimate_per_s=7.54),
+                       state_id="v", frequency_Hz=20.0, amplitude_m=0.0015, vibrate_during_fill=True,
+                       pour_mass_kg=list(M), flow_rate_kg_per_s=0.006,
+                       pour_apparent_mass_kg=list(M * (1 + np.random.default_rng(4).normal(0, 0.01, M.size)))))
+    s = V.summarize(cases)
+    n = s.numbers
+    assert n["janssen_Ms_static_kg"] == pytest.approx(0.016, rel=1e-4)
+    assert n["janssen_vibrating_hydrostatic"] is True and n["janssen_ratio_vibrating"] == pytest.approx(1, abs=0.03)
+    assert n["beverloo_C"] == pytest.approx(0.58, rel=1e-4) and n["beverloo_k"] == pytest.approx(1.6, rel=1e-4)
+    assert [c["label"] for c in n["cases"]] == ["static"] * 3 + ["20 Hz / 1.5 mm"]
+    verdicts = {r["headline"]: r["verdict"] for r in s.report}
+    assert verdicts["janssen_static"] == paper.REPRODUCED
+    assert verdicts["hydrostatic_fill"] == paper.REPRODUCED
+    assert verdicts["beverloo_C"] == paper.REPRODUCED and verdicts["beverloo_k"] == paper.REPRODUCED
+    assert verdicts["wall_shear_rate_20Hz"] == paper.REPRODUCED              # 7.1 vs 8, -11 %
+    paper.check_rows(s.report, "test")
+    assert len({r["headline"] for r in s.report}) == len(s.report)          # stable, distinct keys
+    # a run at e = 0.7 is not a base run: it leaves the fits unchanged
+    s2 = V.summarize(cases + [dict(cases[0], state_id="e07", restitution_normal=0.7,
+                                   pour_apparent_mass_kg=list(M), flow_rate_kg_per_s=0.02)])
+    assert s2.numbers["beverloo_C"] == n["beverloo_C"] and s2.numbers["janssen_Ms_static_kg"] == n["janssen_Ms_static_kg"]
+    with pytest.raises(ValueError, match="no vibrating_silo case"):
+        V.summarize([])
 
 
 # ---------------------------------------------------------------------------------------
@@ -206,6 +319,7 @@ PANEL_CHECK = textwrap.dedent("""
     from silolib.geometry.box import vibrating_panel_box
     from yade_scripts.common.engines import add_mesh, engine_list
     from silolib import materials
+    from silolib.constants import GRAVITY
     import __main__
     class Tick:
         def tick(self): pass
@@ -225,7 +339,7 @@ PANEL_CHECK = textwrap.dedent("""
     ids = faces["panel_xmin_0"]
     eng = [HarmonicMotionEngine(ids=ids, A=(0.0015, 0, 0), f=(20, 20, 20), fi=(-math.pi / 2, 0, 0)),
            TranslationEngine(ids=[floor], translationAxis=(1, 0, 0), velocity=0.05)]
-    O.engines = engine_list("linear", gravity=(0, 0, -9.81), kinematic_engines=eng, hook_period=10**9)
+    O.engines = engine_list("linear", gravity=(0, 0, -GRAVITY), kinematic_engines=eng, hook_period=10**9)
     # a stated fraction of the critical step of the sphere on the contact (series) stiffness kn/2
     TIMESTEP_FRACTION = 0.2
     m = 16.0 * 4.0 / 3.0 * math.pi * 0.0047 ** 3
@@ -251,37 +365,137 @@ def test_moving_panel_drags_and_pushes_a_sphere(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------
-# one real smoke run + analyze
+# one real smoke run (20 Hz / 1.5 mm, still fill) through the pipeline
 # ---------------------------------------------------------------------------------------
-def test_smoke_run_and_analyze(tmp_path):
-    out = tmp_path / "out"
+SMOKE_AMPLITUDE_M = 0.0015
+
+
+@pytest.fixture(scope="module")
+def smoke_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("vibrating_smoke")
     res = subprocess.run(["nice", "-n", "5", YADE, "-n", "-x", os.path.join(REPO, "yade_scripts", "vibrating_silo.py"),
                           "--level", "smoke", "--out", str(out), "--set", "frequency_Hz=20",
-                          "--set", "amplitude_m=0.0015"],
+                          "--set", f"amplitude_m={SMOKE_AMPLITUDE_M}"],
                          capture_output=True, text=True, timeout=240, cwd=REPO)
     assert res.returncode == 0, res.stderr[-3000:]
-    runs = list((out / "vibrating_silo" / "runs").glob("*.h5"))
-    assert len(runs) == 1
+    return out
+
+
+def _smoke_record(out):
     from analysis import io
-    rec = io.read_run(str(runs[0]), scenario="vibrating_silo")
+    (rec,) = io.completed_runs(str(out), "vibrating_silo")
+    return rec
+
+
+def test_smoke_run_records_what_the_analysis_needs(smoke_out):
+    rec = _smoke_record(smoke_out)
     assert rec.completed
     for name in ("bottom_force", "discharged_mass", "kinetic_energy", "wall_shear_rate", "force_panel_xmin_0",
                  "force_panel_ymax_1", "mass_in_silo", "panel_xmin_0_x"):
         assert name in rec.time_series
     x = rec.series("panel_xmin_0_x")
-    assert x.max() - x.min() == pytest.approx(2 * 0.0015, rel=0.1)   # the panel moved ±A
-    assert len(rec.fields["exit_time"].data) > 0                       # grains left
-    s = V.analyze(str(out))
-    on_disk = json.loads((out / "vibrating_silo" / "summary.json").read_text())
+    assert x.max() - x.min() == pytest.approx(2 * SMOKE_AMPLITUDE_M, rel=0.1)   # the panel moved ±A
+    # grain balance against the count the parameters asked for (exact: integers), and the
+    # exit log holds one entry per discharged grain
+    bal = rec.attrs["grain_balance"]
+    assert bal["created"] == rec.params["n_grains"]
+    assert bal["in_scene"] + bal["discharged"] + bal["removed"] + bal["left_uncounted"] == rec.params["n_grains"]
+    assert len(rec.fields["exit_time"].data) == bal["discharged"] > 0
+
+
+def test_smoke_janssen_ratio_within_the_janssen_bounds(smoke_out):
+    """Independent expectation: a still-filled column of height H in a square box of side
+    W with wall friction mu_w carries M_app/M = (1 - e^-x)/x, x = H/lambda, lambda =
+    W/(4 K mu_w) (Janssen).  The wall stress ratio K cannot exceed 1 (walls no more loaded
+    than the bottom), which bounds M_app/M from below; walls that hold grains up bound it
+    by 1 from above.  The smoke column (H ~ 0.3 W, still fill) must lie between; +0.02 above
+    1 because the last batch has settled only 0.25 s (its bottom force still carries the
+    deceleration of the last grains: the first batch of the same fill reads 1.007)."""
+    rec = _smoke_record(smoke_out)
+    c = V.analyze_run(rec)
+    assert not rec.params["vibrate_during_fill"]
+    H, W, mu_w = c["column_height_m"], rec.params["box_width_m"], rec.params["friction_wall"]
+    x = H / (W / (4 * 1.0 * mu_w))
+    lower = (1 - math.exp(-x)) / x
+    assert 0.2 < H / W < 0.5 and lower > 0.8                 # the bound is a real constraint here
+    assert lower <= c["janssen_ratio_top"] <= 1.02
+    assert c["janssen_ratio_top"] == pytest.approx(c["pour_apparent_mass_kg"][-1] / c["pour_mass_kg"][-1])
+
+
+def test_smoke_analyze_run_is_one_flat_json_dict(smoke_out):
+    rec = _smoke_record(smoke_out)
+    c = V.analyze_run(rec)
+    for h in V.HEADLINES:
+        assert h.key in c
+    for k, v in c.items():
+        assert v is None or isinstance(v, (bool, int, float, str)) or \
+            (isinstance(v, list) and all(x is None or isinstance(x, float) for x in v)), k
+        assert not (isinstance(v, float) and not math.isfinite(v)), k
+    json.dumps(c, allow_nan=False)
+    assert c["wall_shear_rate_estimate_per_s"] == pytest.approx(
+        VibratingSiloParams(frequency_Hz=20, amplitude_m=SMOKE_AMPLITUDE_M).wall_shear_rate_estimate_per_s)
+
+
+def test_smoke_pipeline_writes_summary_and_figures(smoke_out):
+    s = pipeline.analyze_scenario(str(smoke_out), "vibrating_silo")
+    on_disk = json.loads((smoke_out / "vibrating_silo" / "summary.json").read_text())
     for key in ("janssen_Ms_static_kg", "janssen_Ms_vibrating_kg", "beverloo_C", "beverloo_k", "cases",
-                "level", "cpu_time_s", "particle_steps_per_s", "figures", "report"):
+                "level", "cpu_time_s", "particle_steps_per_s", "figures", "report", "notes"):
         assert key in s and key in on_disk
+    assert s["level"] == "smoke" and s["n_runs"] == 1
     c = s["cases"][0]
     for key in ("frequency_Hz", "amplitude_m", "orifice_diameter_m", "flow_rate_kg_per_s", "regime",
-                "wall_shear_rate_per_s"):
+                "wall_shear_rate_per_s", "label"):
         assert key in c
+    assert c["label"] == "20 Hz / 1.5 mm"
+    assert len(s["figures"]) >= 5
     for f in s["figures"]:
-        assert (out / f).exists() and (out / f).with_suffix(".csv").exists()
+        assert (smoke_out / f).exists() and (smoke_out / f).with_suffix(".csv").exists()
+    rows = {r["headline"]: r for r in s["report"]}
+    assert "wall_shear_rate_20Hz" in rows and "regime_20Hz_1.5mm_D55" in rows
+    # the stored box-size study is read when the folder has none
+    assert rows["box_size_flow_rate_ratio"]["note"].startswith("docs/studies/vibrating_silo_box_size.json")
+
+
+def test_box_size_study_build_on_copies_of_the_smoke_run(smoke_out, tmp_path):
+    """Known answers from one run and three edited copies: a static twin whose discharged
+    mass is halved (W_static = W/2), and both in a 1.5x box with 2.25x the grains (same
+    data): the flow-rate ratio is 1, the scaled rate with 4 v_wall/W is 1.5x larger in the
+    large box (its estimated shear rate is 1/1.5), and with the measured shear rate 1."""
+    vib = _smoke_record(smoke_out)
+
+    def edited(rec, state_id, static=False, large=False):
+        r = copy.deepcopy(rec)
+        r.state_id = state_id
+        if static:
+            r.params.update(frequency_Hz=0.0, amplitude_m=0.0)
+            r.time_series["discharged_mass"].data = 0.5 * r.time_series["discharged_mass"].data
+        if large:
+            r.params.update(box_width_m=0.15, n_grains=int(2.25 * r.params["n_grains"]))
+        return r
+
+    runs = [vib, edited(vib, "static_small", static=True), edited(vib, "vib_large", large=True),
+            edited(vib, "static_large", static=True, large=True)]
+    data = V.build_box_size(runs)
+    assert len(data["runs"]) == 4
+    assert all(r["static_rate_from"] == "same box" for r in data["runs"])
+    c = data["comparison"]
+    assert (c["small_box_m"], c["large_box_m"]) == (0.1, 0.15)
+    assert c["large_over_small_flow_rate"] == pytest.approx(1.0)
+    assert c["scaled_rate_ratio_estimated_shear"] == pytest.approx(1.5)
+    assert c["scaled_rate_ratio_measured_shear"] == pytest.approx(1.0)
+    w = data["runs"][1]
+    assert w["frequency_Hz"] > 0 and w["static_rate_kg_per_s"] == pytest.approx(0.5 * w["early_rate_kg_per_s"])
+    rows = V.box_size_rows(dict(data, source="test"))
+    assert [r["verdict"] for r in rows] == [paper.NOT_REPRODUCED, paper.NOT_REPRODUCED]   # 1.0 not < 1; 1.5
+    from analysis.figures import vibrating_silo as F
+    paths = F.draw_study("box_size", str(tmp_path), runs, data)
+    assert [os.path.basename(p) for p in paths] == ["fig9_box_size.csv", "fig9_box_size.png",
+                                                   "fig10_scaled_rate.csv", "fig10_scaled_rate.png"]
+    with pytest.raises(ValueError, match="2 static runs match"):
+        V.build_box_size(runs + [edited(vib, "static_small_2", static=True)])
+    assert V.build_box_size([vib])["comparison"] is None
+    assert V.box_size_rows(dict(comparison=None, source="x"))[0]["verdict"] == paper.NOT_REPRODUCED
 
 
 def test_early_flow_rate_and_scaled_rate():

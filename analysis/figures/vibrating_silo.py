@@ -1,32 +1,30 @@
 """Figures of seed 003 (vibrating silo).  Each figure writes its data as CSV first
-(:func:`analysis.io.write_csv`) and draws the PNG from that CSV only.
+(:func:`analysis.io.write_csv`) and draws the PNG from that CSV only.  The curves are
+recomputed from the run records with the pure functions of :mod:`analysis.vibrating_silo`.
 
 fig2_janssen      M_app against poured mass M, static and vibrating fill, with fits.
 fig3_discharge    discharged mass against time since opening, every run.
 fig5_bottom_walls mass carried by the bottom and by the walls, and discharged mass.
 fig9_rate_vs_pressure  flow rate against bottom pressure during discharge.
 fig4_beverloo     flow rate against orifice diameter with the Beverloo fits.
+Box-size study (:func:`draw_study`): fig9_box_size, fig10_scaled_rate.
 """
 from __future__ import annotations
 
 import os
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from analysis import io
+from analysis import vibrating_silo as V
+from analysis.figures.common import pyplot, save_png
 
-from analysis import io  # noqa: E402
-from analysis.figures.common import save_png  # noqa: E402
-
-FIG_DIR = "figures"
+plt = pyplot()
 
 
-def _paths(out_root, name):
-    d = os.path.join(out_root, "vibrating_silo", FIG_DIR)
-    os.makedirs(d, exist_ok=True)
-    return os.path.join(d, name + ".csv"), os.path.join(d, name + ".png")
+def _paths(fig_dir, name):
+    os.makedirs(fig_dir, exist_ok=True)
+    return os.path.join(fig_dir, name + ".csv"), os.path.join(fig_dir, name + ".png")
 
 
 def _label(f, a, D, mu_w):
@@ -56,20 +54,21 @@ def _groups(d):
 
 
 # ---- Fig. 2 ---------------------------------------------------------------------------
-def fig2_janssen(out_root, static, vibrating):
-    from analysis.vibrating_silo import janssen_apparent_mass
-    csv, png = _paths(out_root, "fig2_janssen")
+def fig2_janssen(fig_dir, static, vibrating):
+    """M_app against M of the still and the vibrating fill (:class:`V.JanssenSet`), with fits."""
+    csv, png = _paths(fig_dir, "fig2_janssen")
     parts = []
-    for flag, (M, Ma, fit) in ((0.0, static), (1.0, vibrating)):
-        if M is None or len(M) == 0:
+    for flag, js in ((0.0, static), (1.0, vibrating)):
+        M, Ma, fit = js.poured_mass_kg, js.apparent_mass_kg, js.fit
+        if len(M) == 0:
             continue
         Ms = fit.saturation_mass_kg if fit is not None else np.inf
-        fitted = janssen_apparent_mass(M, Ms) if np.isfinite(Ms) else np.asarray(M, float)
+        fitted = V.janssen_apparent_mass(M, Ms) if np.isfinite(Ms) else np.asarray(M, float)
         parts.append(dict(vibrating=np.full(len(M), flag), poured_mass=np.asarray(M, float),
                           apparent_mass=np.asarray(Ma, float), janssen_fit=fitted,
                           saturation_mass=np.full(len(M), Ms if np.isfinite(Ms) else -1.0)))
     if not parts:
-        return None
+        return []
     io.write_csv(csv, _concat(parts), dict(poured_mass="kg", apparent_mass="kg", janssen_fit="kg",
                                            saturation_mass="kg"))
     d = io.read_csv(csv)
@@ -91,20 +90,22 @@ def fig2_janssen(out_root, static, vibrating):
     ax.legend(fontsize=7)
     ax.set_title("Janssen effect (seed 003 Fig. 2)", fontsize=9)
     save_png(fig, png, tight=True)
-    return png
+    return [csv, png]
 
 
 # ---- Fig. 3 -------------------------------------------------------------------------------
-def fig3_discharge(out_root, runs):
-    csv, png = _paths(out_root, "fig3_discharge")
+# ---- Fig. 3 -------------------------------------------------------------------------------
+def fig3_discharge(fig_dir, pairs):
+    """Discharged mass against time since opening; ``pairs`` = [(case, series)]."""
+    csv, png = _paths(fig_dir, "fig3_discharge")
     parts = []
-    for c in runs:
-        t, m = c["discharge_t_s"], c["discharge_m_kg"]
+    for c, s in pairs:
+        t, m = s["discharge_t_s"], s["discharge_m_kg"]
         if len(t) < 2:
             continue
         parts.append(dict(_case_columns(c, len(t)), time=t, discharged_mass=m))
     if not parts:
-        return None
+        return []
     io.write_csv(csv, _concat(parts), dict(time="s", discharged_mass="kg"))
     d = io.read_csv(csv)
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -115,19 +116,20 @@ def fig3_discharge(out_root, runs):
     ax.legend(fontsize=6)
     ax.set_title("discharge curves (seed 003 Fig. 3)", fontsize=9)
     save_png(fig, png, tight=True)
-    return png
+    return [csv, png]
 
 
 # ---- Figs. 5-7 ----------------------------------------------------------------------------
-def fig5_bottom_walls(out_root, runs):
-    csv, png = _paths(out_root, "fig5_bottom_walls")
+def fig5_bottom_walls(fig_dir, pairs):
+    """Mass on the bottom, on the walls and discharged against time; one panel per run."""
+    csv, png = _paths(fig_dir, "fig5_bottom_walls")
     parts = []
-    for c in runs:
-        n = len(c["series_t_s"])
-        parts.append(dict(_case_columns(c, n), time=c["series_t_s"], bottom_mass=c["series_bottom_mass_kg"],
-                          wall_mass=c["series_wall_mass_kg"], discharged_mass=c["series_discharged_kg"]))
+    for c, s in pairs:
+        n = len(s["t_s"])
+        parts.append(dict(_case_columns(c, n), time=s["t_s"], bottom_mass=s["bottom_mass_kg"],
+                          wall_mass=s["wall_mass_kg"], discharged_mass=s["discharged_kg"]))
     if not parts:
-        return None
+        return []
     io.write_csv(csv, _concat(parts), dict(time="s", bottom_mass="kg", wall_mass="kg", discharged_mass="kg"))
     d = io.read_csv(csv)
     groups = list(_groups(d))
@@ -149,21 +151,22 @@ def fig5_bottom_walls(out_root, runs):
     fig.suptitle("mass carried by the bottom and the walls (seed 003 Figs. 5-7)", fontsize=9)
     fig.tight_layout()
     save_png(fig, png, tight=True)
-    return png
+    return [csv, png]
 
 
 # ---- Fig. 9 --------------------------------------------------------------------------------
-def fig9_rate_vs_pressure(out_root, runs):
-    csv, png = _paths(out_root, "fig9_rate_vs_pressure")
+def fig9_rate_vs_pressure(fig_dir, pairs):
+    """Flow rate against bottom pressure during the discharge, every run."""
+    csv, png = _paths(fig_dir, "fig9_rate_vs_pressure")
     parts = []
-    for c in runs:
-        n = len(c["fig9_pressure_Pa"])
+    for c, s in pairs:
+        n = len(s["fig9_pressure_Pa"])
         if n == 0:
             continue
-        parts.append(dict(_case_columns(c, n), bottom_pressure=c["fig9_pressure_Pa"],
-                          flow_rate=c["fig9_flow_rate_kg_per_s"]))
+        parts.append(dict(_case_columns(c, n), bottom_pressure=s["fig9_pressure_Pa"],
+                          flow_rate=s["fig9_flow_rate_kg_per_s"]))
     if not parts:
-        return None
+        return []
     io.write_csv(csv, _concat(parts), dict(bottom_pressure="Pa", flow_rate="kg/s"))
     d = io.read_csv(csv)
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -174,22 +177,23 @@ def fig9_rate_vs_pressure(out_root, runs):
     ax.legend(fontsize=6, markerscale=4)
     ax.set_title("flow rate against bottom pressure (seed 003 Fig. 9)", fontsize=9)
     save_png(fig, png, tight=True)
-    return png
+    return [csv, png]
 
 
 # ---- Fig. 4 --------------------------------------------------------------------------------
-def fig4_beverloo(out_root, runs, fits):
-    from analysis.vibrating_silo import beverloo_rate
-    csv, png = _paths(out_root, "fig4_beverloo")
-    ok = [c for c in runs if np.isfinite(c["flow_rate_kg_per_s"])]
+def fig4_beverloo(fig_dir, cases, fits):
+    """Flow rate against orifice diameter, with the Beverloo fits ``fits``
+    ({(f, A): :class:`V.BeverlooCondition`})."""
+    csv, png = _paths(fig_dir, "fig4_beverloo")
+    ok = [c for c in cases if c["flow_rate_kg_per_s"] is not None]
     if not ok:
-        return None
+        return []
     cols = dict(frequency_Hz=np.array([c["frequency_Hz"] for c in ok]),
                 amplitude_m=np.array([c["amplitude_m"] for c in ok]),
                 orifice_diameter_m=np.array([c["orifice_diameter_m"] for c in ok]),
                 friction_wall=np.array([c["friction_wall"] for c in ok]),
                 flow_rate=np.array([c["flow_rate_kg_per_s"] for c in ok]),
-                flow_rate_se=np.array([c["flow_rate_se_kg_per_s"] for c in ok]))
+                flow_rate_se=np.array([V._num(c["flow_rate_se_kg_per_s"]) for c in ok]))
     io.write_csv(csv, cols, dict(orifice_diameter_m="m", flow_rate="kg/s", flow_rate_se="kg/s"))
     d = io.read_csv(csv)
     fig, ax = plt.subplots(figsize=(5, 4))
@@ -201,63 +205,78 @@ def fig4_beverloo(out_root, runs, fits):
                     fmt="o", label=lab)
         fk = (float(u[0]), float(u[1]))
         if fk in fits and u[2] > 0:
-            f, rho, sel_runs = fits[fk]
+            b = fits[fk]
+            f = b.fit
             Dg = np.linspace(d["orifice_diameter_m"][sel].min() * 0.9, d["orifice_diameter_m"][sel].max() * 1.1, 50)
-            dg = sel_runs[0]["grain_diameter_m"]
-            ax.plot(Dg * 1e3, beverloo_rate(Dg, f.C, f.k, rho, dg) * 1e3, "-", lw=1,
-                    label=f"Beverloo C={f.C:.2f}±{f.C_se:.2f}, k={f.k:.2f}±{f.k_se:.2f}")
+            ax.plot(Dg * 1e3, V.beverloo_rate(Dg, f.C, f.k, b.bulk_density_kg_m3, b.grain_diameter_m) * 1e3, "-",
+                    lw=1, label=f"Beverloo C={f.C:.2f}±{f.C_se:.2f}, k={f.k:.2f}±{f.k_se:.2f}")
     ax.set_xlabel("orifice diameter D [mm]")
     ax.set_ylabel("flow rate W [g/s]")
     ax.legend(fontsize=6)
     ax.set_title("Beverloo (seed 003 Fig. 4)", fontsize=9)
     save_png(fig, png, tight=True)
-    return png
+    return [csv, png]
 
 
-def draw_all(out_root, runs, static, vibrating, fits) -> list:
-    """Draw every figure; returns their paths relative to ``out_root``."""
+def _pairs(runs, cases):
+    """[(case, run_series(run))] for the runs that have a case (matched by state_id)."""
+    by_id = {c["state_id"]: c for c in cases}
+    return [(by_id[r.state_id], V.run_series(r)) for r in runs if r.state_id in by_id]
+
+
+def draw(fig_dir, runs, cases, summary) -> list:
+    """Every figure of the level's runs (run records ``runs``, their ``analyze_run``
+    cases); returns the paths written (each CSV before its PNG)."""
+    static, vib = V.janssen_sets(cases)
+    pairs = _pairs(runs, cases)
     out = []
-    for fn, args in ((fig2_janssen, (static, vibrating)), (fig3_discharge, (runs,)),
-                     (fig5_bottom_walls, (runs,)), (fig9_rate_vs_pressure, (runs,)),
-                     (fig4_beverloo, (runs, fits))):
-        p = fn(out_root, *args)
-        if p:
-            out.append(os.path.relpath(p, out_root))
+    out += fig2_janssen(fig_dir, static, vib)
+    out += fig3_discharge(fig_dir, pairs)
+    out += fig5_bottom_walls(fig_dir, pairs)
+    out += fig9_rate_vs_pressure(fig_dir, pairs)
+    out += fig4_beverloo(fig_dir, cases, V.beverloo_fits(cases))
     return out
 
 
 # ---- box-size study: Figs. 9 and 10 -------------------------------------------------------
-def draw_box_size_study(out_root, runs) -> list:
-    """Flow rate against bottom pressure per box (Fig. 9) and the scaled rate
-    (W(P) − W_static)/γ̇_wall (Fig. 10) of the vibrated runs; paths relative to out_root."""
-    from analysis.vibrating_silo import scaled_flow_rate
+def draw_study(name, fig_dir, runs, data) -> list:
+    """Figures of a study (``name``; only ``box_size``): flow rate against bottom pressure
+    per box (Fig. 9) and the scaled rate (W(P) − W_static)/γ̇_wall (Fig. 10) of the
+    vibrated runs, from the run records ``runs`` and the study summary ``data`` (its
+    static rate per run); returns the paths written."""
+    if name != "box_size":
+        raise ValueError(f"draw_study: vibrating_silo has no study {name!r}")
+    static_rate = {r["state_id"]: r["static_rate_kg_per_s"] for r in data["runs"]}
     out = []
     parts, scaled_parts = [], []
-    for c in runs:
-        n = len(c["fig9_pressure_Pa"])
+    for run in runs:
+        c = V.analyze_run(run)
+        s = V.run_series(run)
+        n = len(s["fig9_pressure_Pa"])
         if n == 0:
             continue
         cols = dict(_case_columns(c, n), box_width=np.full(n, c["box_width_m"]),
-                    bottom_pressure=c["fig9_pressure_Pa"], flow_rate=c["fig9_flow_rate_kg_per_s"])
+                    bottom_pressure=s["fig9_pressure_Pa"], flow_rate=s["fig9_flow_rate_kg_per_s"])
         parts.append(cols)
-        if c["frequency_Hz"] > 0 and c.get("static_rate_kg_per_s") is not None:
+        w_static = static_rate.get(c["state_id"])
+        if c["frequency_Hz"] > 0 and w_static is not None:
             # the seed's wall-induced shear rate 4 v_wall / W (the measured amplitudes are in the JSON)
-            scaled_parts.append(dict(cols, scaled_rate=scaled_flow_rate(c["fig9_flow_rate_kg_per_s"],
-                                                                        c["static_rate_kg_per_s"],
-                                                                        c["wall_shear_rate_estimate_per_s"])))
+            scaled_parts.append(dict(cols, scaled_rate=V.scaled_flow_rate(s["fig9_flow_rate_kg_per_s"], w_static,
+                                                                          c["wall_shear_rate_estimate_per_s"])))
     if not parts:
         return out
-    for name, data, ykey, ylabel, title in (
-            ("fig9_box_size", parts, "flow_rate", "flow rate [g/s]", "flow rate against bottom pressure, two boxes (seed 003 Fig. 9)"),
+    for fig_name, rows, ykey, ylabel, title in (
+            ("fig9_box_size", parts, "flow_rate", "flow rate [g/s]",
+             "flow rate against bottom pressure, two boxes (seed 003 Fig. 9)"),
             ("fig10_scaled_rate", scaled_parts, "scaled_rate", "(W − W_static) / (4 v_wall / W) [g]",
              "scaled flow rate (seed 003 Fig. 10)")):
-        if not data:
+        if not rows:
             continue
-        csv, png = _paths(out_root, name)
+        csv, png = _paths(fig_dir, fig_name)
         units = dict(box_width="m", bottom_pressure="Pa", flow_rate="kg/s")
         if ykey == "scaled_rate":
             units["scaled_rate"] = "kg"
-        io.write_csv(csv, _concat(data), units)
+        io.write_csv(csv, _concat(rows), units)
         d = io.read_csv(csv)
         fig, ax = plt.subplots(figsize=(5.5, 4))
         key = np.c_[d["box_width"], d["frequency_Hz"], d["amplitude_m"]]
@@ -270,5 +289,5 @@ def draw_box_size_study(out_root, runs) -> list:
         ax.legend(fontsize=6, markerscale=4)
         ax.set_title(title, fontsize=9)
         save_png(fig, png, tight=True)
-        out += [os.path.relpath(csv, out_root), os.path.relpath(png, out_root)]
+        out += [csv, png]
     return out
