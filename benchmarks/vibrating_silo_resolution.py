@@ -7,18 +7,19 @@ exponent with the quick baseline.  One YADE process at a time (nice 5).  Usage:
     /usr/bin/python3 benchmarks/vibrating_silo_resolution.py OUT_DIR [variant ...]
 
 Variants: baseline, stiff (design overlap 2.5 % instead of 5 %: kn x4, dt / 2),
-small_dt (time-step fraction 0.125 instead of 0.25), long_settle (0.4 s per batch
+small_dt (time-step fraction 0.125; the quick level has 0.4), long_settle (0.4 s per batch
 instead of 0.25 s), tall (4000 grains: column 3.2 W instead of 1.6 W), f20 / f20_stiff / f20_tall (20 Hz / 1.5 mm vibrating fill), f50 / f50_stiff (50 Hz / 3 mm).
 The baseline, f20 and f50 runs are the quick table's rows: copy their run files into
 OUT_DIR/<variant>/vibrating_silo/runs/ to reuse them (complete runs are skipped).  Results:
 OUT_DIR/resolution.json and a table on stdout (copied into docs/vibrating_silo.md).
 """
 import json
-import math
 import os
 import subprocess
 import sys
 import time
+
+import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
@@ -41,19 +42,6 @@ VARIANTS = {
 }
 
 
-def _clean(x):
-    """JSON-safe copy: non-finite floats -> None."""
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (float, int)) and not isinstance(x, bool):
-        return float(x) if math.isfinite(x) else None
-    if hasattr(x, "item"):
-        return _clean(x.item())
-    return x
-
-
 def run_variant(out, name):
     sets = []
     for s in VARIANTS[name]:
@@ -65,10 +53,13 @@ def run_variant(out, name):
                    check=True, cwd=REPO)
     path = [p for p in os.listdir(os.path.join(d, "vibrating_silo", "runs")) if p.endswith(".h5")][0]
     rec = io.read_run(os.path.join(d, "vibrating_silo", "runs", path), scenario="vibrating_silo")
-    c = V.run_numbers(rec)
-    fit = V.fit_janssen(c["pour_mass_kg"], c["pour_apparent_mass_kg"])
+    c = V.analyze_run(rec)
+    M = np.asarray(c["pour_mass_kg"], float)
+    Ma = np.asarray(c["pour_apparent_mass_kg"], float)     # None (not measured) -> NaN
+    ok = np.isfinite(Ma)
+    fit = V.fit_janssen(M[ok], Ma[ok])
     return dict(variant=name, sets=VARIANTS[name], wall_s=time.time() - t0, cpu_s=c["cpu_time_s"],
-                ratio_per_batch=list(c["pour_apparent_mass_kg"] / c["pour_mass_kg"]),
+                ratio_per_batch=list(Ma / M),
                 janssen_Ms_kg=fit.saturation_mass_kg, janssen_Ms_se_kg=fit.saturation_mass_se_kg,
                 bottom_over_bed_before_open=c["apparent_over_bed_before_open"],
                 flow_rate_kg_per_s=c["flow_rate_kg_per_s"], regime=c["regime"],
@@ -83,11 +74,11 @@ def main():
     results = json.load(open(path)) if os.path.exists(path) else {}
     for n in names:
         results[n] = run_variant(out, n)
-        io.write_json(path, _clean(results))
+        io.write_json(path, io.json_safe(results))
     print(f"{'variant':12s} {'cpu s':>7s} {'M_app/M last':>12s} {'M_s g':>8s} {'W g/s':>7s} {'n':>6s} regime")
     def g(v, scale=1.0, fmt="8.2f"):
         return format(v * scale, fmt) if v is not None else "     inf"
-    for n, r in _clean(results).items():
+    for n, r in io.json_safe(results).items():
         print(f"{n:12s} {r['cpu_s']:7.0f} {r['ratio_per_batch'][-1]:12.3f} {g(r['janssen_Ms_kg'], 1e3)} "
               f"{g(r['flow_rate_kg_per_s'], 1e3, '7.2f')} {g(r['regime_exponent'], 1, '6.2f')} {r['regime']}")
 
