@@ -507,3 +507,14 @@ def test_early_flow_rate_and_scaled_rate():
     assert abs(scaled_flow_rate(0.009, 0.006, 20.0) - 1.5e-4) < 1e-15
     with pytest.raises(ValueError, match="wall_shear_rate_per_s"):
         scaled_flow_rate(0.009, 0.006, 0.0)
+
+
+def test_stored_speed_error_findings_name_existing_sources():
+    from analysis import speed_error
+    with open(os.path.join(REPO, "docs", "speed_error", "vibrating_silo.json")) as f:
+        stored = json.load(f)
+    findings = speed_error.check_findings(stored, "docs/speed_error/vibrating_silo.json")
+    assert len(findings) >= 3
+    for item in findings:
+        first = item["source"].split()[0].rstrip(",;")
+        assert os.path.exists(os.path.join(REPO, first)), item["source"]
