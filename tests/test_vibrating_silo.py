@@ -220,6 +220,12 @@ def test_module_implements_the_interface():
     st = V.STUDIES["box_size"]
     assert st.required_keys == ("runs", "comparison") and st.build is V.build_box_size
     assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", "vibrating_silo.box_size.table"))
+    # pure code: no file discovery, no writing, no figures, no retired modules
+    with open(V.__file__) as f:
+        src = f.read()
+    for word in ("import glob", "from analysis.figures", "import analysis.figures", "write_json", "write_csv", "analysis import studies",
+                 "studies.", "GRAVITY = ", "def moving_average"):
+        assert word not in src, word
 
 
 def test_every_paper_entry_names_its_place_in_seed_003():
