@@ -65,8 +65,8 @@ class Study:
     required_keys : keys its summary must hold (an incomplete one is refused).
     report_rows : summary dict -> report rows for the scenario's table (optional).
     section : summary dict -> Markdown lines for the report (optional).
-    build : out_root -> summary dict, computing it from this results folder's runs
-        (optional; a study that is only stored has none).
+    build : list of run records (the complete runs of the study's table in a results
+        folder) -> summary dict; pure (optional: a study that is only stored has none).
     """
 
     title: str

@@ -72,3 +72,9 @@ def test_stored_box_size_study_predates_the_quick_time_step_change():
     stored = pipeline.load_study("/nonexistent", "vibrating_silo", "box_size", BOX)
     assert {r["state_id"] for r in stored["runs"]} == set(at_025)
     assert not set(at_025) & set(ids)
+
+
+def test_box_size_table_rows_are_the_stored_studys_runs():
+    """The study's table reproduces the stored study: the same state_ids (time step 0.25)."""
+    s = pipeline.load_study("/nonexistent", "vibrating_silo", "box_size", BOX)
+    assert sorted(pipeline.study_state_ids("vibrating_silo", "box_size")) == sorted(r["state_id"] for r in s["runs"])
