@@ -1,28 +1,128 @@
-"""silo_bottoms_2d analysis: discharge per outlet, bottom-segment pressures, arches,
-dead zones, and the report against seed 002's claims.
+"""silo_bottoms_2d (seed 002, Chuayjan et al.): discharge per outlet, bottom-segment
+pressures, arches, dead zones, and the comparison with the seed's claims.
 
-Pure numpy functions on arrays in SI units, and :func:`analyze` which reads every
-completed run file ``out_root/silo_bottoms_2d/runs/*.h5`` and writes
-``out_root/silo_bottoms_2d/summary.json``.
+The scenario interface (:mod:`analysis.scenario`): :data:`PAPER` (every claim the report
+compares with, its source in the seed and its criterion), :data:`HEADLINES`,
+:func:`analyze_run` (one run -> one flat dict of numbers), :func:`summarize` (the cases
+-> summary numbers and report rows) and :data:`STUDIES` (the arching study of
+``yade_scripts/tables/silo_bottoms_2d.arches.table``).  Everything here is pure numpy on
+arrays in SI units; the figures (``analysis.figures.silo_bottoms_2d``) recompute their
+curves from the run records with :func:`run_arrays`.
+
+Seed 002 states no number for a flow rate or a pressure, only orderings between the three
+bottoms (Sec. 3, Figs. 3-9; Abstract; Sec. 4), so every comparison is a
+:class:`analysis.paper.PaperClaim`.  An ordering is decided at a stated *resolution*: two
+values whose difference is inside it are "equal", and "flat is highest" holds only when
+the flat exceeds the next bottom by more than the resolution.
 """
 from __future__ import annotations
 
-import glob
 import math
-import os
 
 import numpy as np
 
-from silolib.params.silo_bottoms_2d import LEVELS, SiloBottoms2DParams
+from silolib.params.silo_bottoms_2d import BOTTOMS, LEVELS, SiloBottoms2DParams
 
-from . import discharge, io, studies
+from . import discharge, paper
+from .scenario import Headline, Study, Summary
 
 SCENARIO = "silo_bottoms_2d"
-BOTTOM_ORDER = ("flat", "hopper", "double")
+#: the bottoms in the order of every table and figure
+BOTTOM_ORDER = BOTTOMS
 #: displacement [in large-grain diameters] below which a grain counts as never moved
 DEAD_ZONE_THRESHOLD_D = 1.0
 #: grains that must remain over an outlet for a stop of its flow to count as an arch
+#: (the scene, yade_scripts/silo_bottoms_2d.py, uses it for its "jammed" stop too)
 ARCH_MIN_GRAINS = 3
+#: the seed's time step [s] (seed 002, Table 1); a setting, shown beside ours in the report
+SEED_TIMESTEP_S = 5.2711e-6
+
+# ---- resolutions of the comparisons (a difference inside one is "equal") ------------------------
+
+#: relative resolution of a flow-rate comparison: the time-step study's production against
+#: seed step differences were -1.0 % and -0.1 % (quick, 2500 discs) and up to -4.3 % (first
+#: round, double), the quick rerun of a new packing moved them by -1.9 to -3.2 %: realisation
+#: noise of a few per cent (docs/silo_bottoms_2d.md, "Time step" and "Current results")
+FLOW_RATE_RESOLUTION_REL = 0.05
+#: relative resolution of a bottom-mean pressure comparison: the time-step study's run-to-run
+#: differences of the bottom-mean pressures were 0.3-6.8 % (docs/silo_bottoms_2d.md, "Time step")
+PRESSURE_RESOLUTION_REL = 0.07
+#: a single segment (the largest one, or the one or two at an outlet) is noisier: the largest
+#: segment mean changed by up to 12 % between the two steps (same study)
+MAX_SEGMENT_RESOLUTION_REL = 0.15
+#: absolute resolution of a dead-zone fraction: the quick rerun of a new packing moved the
+#: flat bottom's fraction from 0.073 to 0.066 (docs/silo_bottoms_2d.md, "Current results")
+DEAD_ZONE_RESOLUTION = 0.01
+
+
+def _ordering_criterion(quantity: str, resolution_rel: float, why: str) -> str:
+    return (f"{quantity}: the named bottom is the extreme of the three by a relative margin > "
+            f"{100 * resolution_rel:.0f} % over the next one (a difference inside {100 * resolution_rel:.0f} % "
+            f"is 'equal'; {why})")
+
+
+_PRESSURE_WHY = "run-to-run spread of the bottom-mean pressures 0.3-6.8 %, docs/silo_bottoms_2d.md 'Time step'"
+_SEGMENT_WHY = "the largest segment mean moved by up to 12 % between two time steps, same study"
+
+#: seed 002's claims the report compares with (source: figure, section of the seed)
+PAPER = {
+    "flat_fastest": paper.PaperClaim(
+        text="the flow rate of particles in a flat-bottomed silo is the highest",
+        source="seed 002, Sec. 3 (paragraph on Figs. 6-9)",
+        criterion=_ordering_criterion("mean flow rate", FLOW_RATE_RESOLUTION_REL,
+                                      "realisation noise of the flow rate up to 4.3 %, docs/silo_bottoms_2d.md "
+                                      "'Time step'")),
+    "mean_pressure_flat_highest": paper.PaperClaim(
+        text="the maxima of the average normal wall pressure occurs in the flat-bottomed silo",
+        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s); Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure", PRESSURE_RESOLUTION_REL, _PRESSURE_WHY)),
+    "mean_pressure_double_lowest": paper.PaperClaim(
+        text="the minima [of the average normal wall pressure] appears in the silo with double-opening bottom",
+        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s); Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure", PRESSURE_RESOLUTION_REL, _PRESSURE_WHY)),
+    "max_pressure_flat_highest": paper.PaperClaim(
+        text="high pressure appear[s] in the flat-bottomed silo",
+        source="seed 002, Abstract",
+        criterion=_ordering_criterion("largest segment pressure", MAX_SEGMENT_RESOLUTION_REL, _SEGMENT_WHY)),
+    "max_pressure_double_lowest": paper.PaperClaim(
+        text="low pressure occur[s] in a double-opening bottom silo",
+        source="seed 002, Abstract",
+        criterion=_ordering_criterion("largest segment pressure", MAX_SEGMENT_RESOLUTION_REL, _SEGMENT_WHY)),
+    "outlet_segments_highest": paper.PaperClaim(
+        text="the high pressure occurs in the segments close to outlets",
+        source="seed 002, Sec. 3, Figs. 3-5",
+        criterion=(f"mean pressure of the segments touching an outlet / mean of all segments, discharge window, "
+                   f"> 1 + {100 * MAX_SEGMENT_RESOLUTION_REL:.0f} % for every bottom (one or two segments are "
+                   f"as noisy as the largest one: {_SEGMENT_WHY})")),
+    "arch_alternation": paper.PaperClaim(
+        text="arching switches between the left and the right outlets (right outlet arched 4.7-13 s, "
+             "left from 18 s, right again at 100 s)",
+        source="seed 002, Sec. 3, Fig. 8",
+        criterion="at least one alternation in a double-bottom discharge with the seed's outlets: an arch "
+                  "(no exit for the arch window with >= 3 grains over the outlet) over one outlet after the "
+                  "previous arch, over the other, broke"),
+    "first_arch_s": paper.PaperRange(
+        4.7, 13.0, "s", "seed 002, Sec. 3, Fig. 8",
+        reason="the first arch (right outlet) formed at 4.7 s and broke at 13 s; a discharge that ends before "
+               "4.7 s without emptying the bed cannot show the seed's arching"),
+    "dead_zones_flat": paper.PaperClaim(
+        text="dead zones gradually form around [the flat-bottomed silo's] corners",
+        source="seed 002, Sec. 3 (paragraph on Figs. 6-9) and Fig. 6; Abstract",
+        criterion=(f"the flat bottom has the largest dead-zone fraction (grains that moved less than one large "
+                   f"diameter), by more than {DEAD_ZONE_RESOLUTION:g} (a new packing moved the flat's fraction "
+                   f"by 0.007, docs/silo_bottoms_2d.md 'Current results')")),
+}
+
+HEADLINES = (
+    Headline("mean_flow_rate_kg_per_s", "mean flow rate", "kg/s"),
+    Headline("mean_bottom_pressure_static_Pa", "mean bottom pressure at the opening", "Pa"),
+    Headline("mean_bottom_pressure_discharge_Pa", "mean bottom pressure, discharge window", "Pa"),
+    Headline("max_bottom_pressure_Pa", "largest segment pressure, discharge window", "Pa"),
+    Headline("dead_zone_fraction", "dead-zone fraction", "1", in_max=False,
+             why_not_in_max="seed 002's claim is where the dead zones are (flat-bottom corners), not a "
+                            "number; the fraction of grains not yet moved after a fixed 1 s of discharge "
+                            "depends on how much of the bed has left, i.e. on the bed height"),
+)
 
 
 def _finite(name, x):
@@ -257,6 +357,19 @@ def arch_grains(x, z, r, outlet_centre_m: float, outlet_width_m: float, hopper_a
         prev[nb[better]] = k
 
 
+def grains_before_first_arch(exit_time, exit_outlet, events, t_open: float, n_outlets: int) -> list:
+    """Per outlet, the number of grains that left through it before its first arch
+    (the first avalanche), or None when that outlet never arched."""
+    te = _finite("exit_time", exit_time)
+    jo = np.asarray(exit_outlet, int)
+    out = []
+    for j in range(n_outlets):
+        first = [e["t_start_s"] for e in events if e["outlet"] == j]
+        out.append(int(np.sum((jo == j) & (te - t_open <= min(first) + 1e-12))) if first else None)
+    return out
+
+
+
 # ---- flow pattern -------------------------------------------------------------------------
 
 def dead_zone_fraction(ids0, pos0, ids1, pos1, threshold_m: float) -> float:
@@ -285,7 +398,7 @@ def layer_index(z0, layer_thickness_m: float) -> np.ndarray:
     return (np.floor(_finite("z0", z0) / layer_thickness_m).astype(int) % 2)
 
 
-# ---- one run --------------------------------------------------------------------------------
+# ---- arch grains of a run ---------------------------------------------------------------------
 
 def describe_arches(events, fields, t_open: float, outlet_centres, outlet_width_m: float,
                     hopper_angle_deg: float) -> list:
@@ -322,8 +435,30 @@ def describe_arches(events, fields, t_open: float, outlet_centres, outlet_width_
     return views
 
 
-def analyze_run(rec) -> dict:
-    """Headline numbers and the arrays the figures need, from one run record."""
+# ---- one run ----------------------------------------------------------------------------------
+
+def _pressure_window_s(rec, t_end: float, t_open: float) -> float:
+    """The discharge window of the pressure means [s]: the run's setting, else its level's."""
+    level = rec.settings.get("level", "quick")
+    return float(rec.settings.get("pressure_window_s",
+                                  LEVELS.get(level, {}).get("run", {}).get("pressure_window_s", t_end - t_open)))
+
+
+def run_arrays(rec) -> dict:
+    """The arrays of one run that its numbers and figures come from (times since the opening).
+
+    Returns a dict of
+    ``series``: t [s], pressure (n_t, n_seg) [Pa], mean_bottom (n_t,) [Pa], tt, mm (cumulative
+    discharge [s], [kg]), ex_t [s], ex_m [kg], outlet (outlet of each exit), t_end [s];
+    ``geometry``: width, outlet_width [m], angle [deg], n_outlets, height [m] (outline top);
+    ``pattern``: the flow-pattern snapshot (about half the bed left, seed Fig. 6): time [s],
+    initial_ids, initial_positions_xz, last_ids, last_pos, last_vel;
+    ``events``: the arch events (:func:`arch_events`, with :func:`describe_arches`' arch grains);
+    ``arches``: the arch views of :func:`describe_arches`;
+    ``static``, ``dynamic``: segment means at rest and in the discharge window [Pa];
+    ``rate``: the :class:`analysis.discharge.FlowRate`; plus t_open, t_end (run times [s]),
+    window (arch window [s]), p_window (pressure window [s]), k_last (last snapshot index).
+    """
     p = rec.params
     a = rec.attrs
     t = rec.time
@@ -338,27 +473,50 @@ def analyze_run(rec) -> dict:
     bed_mass = float(a["bed_mass_kg"])
     tt, mm = discharge.cumulative_discharge(ex_t, ex_m, t_open)
     rate = mean_flow_rate(tt, mm, bed_mass)
-    count_rate = rate.rate_kg_per_s / (bed_mass / float(a["n_grains_bed"]))
-    # pressures
     pres = segment_pressure(rec.series("bottom_segment_normal_force"), f["segment_length"].data,
                             float(a["pressure_thickness_m"]))
-    level = rec.settings.get("level", "quick")
-    p_window = float(rec.settings.get("pressure_window_s",
-                                      LEVELS.get(level, {}).get("run", {}).get("pressure_window_s", t_end - t_open)))
+    p_window = _pressure_window_s(rec, t_end, t_open)
     static = window_mean(t, pres, t_open - 0.05, t_open)
     dynamic = window_mean(t, pres, t_open, min(t_open + p_window, t_end))
-    mean_bottom = pres.mean(axis=1)
     events = arch_events(ex_t, outlet, t_open, t_end, window, t, rec.series("grains_over_outlet"))
-    arch_views = describe_arches(events, f, t_open, [float(c) for c in np.atleast_1d(f["outlet_centres"].data)],
-                                 float(a["outlet_width_m"]), float(a["hopper_angle_deg"]))
-    # dead zones: opening vs last snapshot
+    views = describe_arches(events, f, t_open, [float(c) for c in np.atleast_1d(f["outlet_centres"].data)],
+                            float(a["outlet_width_m"]), float(a["hopper_angle_deg"]))
     k_last = int(a["n_snapshots"]) - 1
-    d_thr = DEAD_ZONE_THRESHOLD_D * float(p["diameter_large_m"])
-    dead = dead_zone_fraction(f["initial_ids"].data, f["initial_positions_xz"].data,
-                              f[f"snapshot_{k_last}_ids"].data, f[f"snapshot_{k_last}_positions_xz"].data, d_thr)
-    # flow-pattern snapshot: the one with about half of the bed left (seed Fig. 6)
     n0 = len(f["initial_ids"].data)
     k_pat = int(np.argmin([abs(len(f[f"snapshot_{k}_ids"].data) / n0 - 0.5) for k in range(k_last + 1)]))
+    return dict(
+        t_open=t_open, t_end=t_end, window=window, p_window=p_window, k_last=k_last, rate=rate,
+        static=static, dynamic=dynamic, events=events, arches=views,
+        series=dict(t=t - t_open, pressure=pres, mean_bottom=pres.mean(axis=1), tt=tt, mm=mm,
+                    ex_t=ex_t - t_open, ex_m=ex_m, outlet=outlet, t_end=t_end - t_open),
+        geometry=dict(width=width, outlet_width=float(a["outlet_width_m"]), angle=float(a["hopper_angle_deg"]),
+                      n_outlets=n_out, height=float(np.max(f["initial_positions_xz"].data[:, 1])) + 0.02),
+        pattern=dict(time=float(f["snapshot_time"].data[k_pat] - t_open),
+                     initial_ids=f["initial_ids"].data, initial_positions_xz=f["initial_positions_xz"].data,
+                     last_ids=f[f"snapshot_{k_pat}_ids"].data, last_pos=f[f"snapshot_{k_pat}_positions_xz"].data,
+                     last_vel=f[f"snapshot_{k_pat}_velocities_xz"].data),
+    )
+
+
+def analyze_run(rec) -> dict:
+    """The numbers of one run record: one flat, JSON-safe dict (headline keys of
+    :data:`HEADLINES` among them)."""
+    p = rec.params
+    a = rec.attrs
+    f = rec.fields
+    arr = run_arrays(rec)
+    t_open, t_end, rate, static, dynamic = arr["t_open"], arr["t_end"], arr["rate"], arr["static"], arr["dynamic"]
+    events = arr["events"]
+    ex_t, ex_m = f["exit_time"].data, f["exit_mass"].data
+    outlet = arr["series"]["outlet"]
+    n_out = int(a["n_outlets"])
+    bed_mass = float(a["bed_mass_kg"])
+    seg_out = outlet_segments(dynamic.shape[0], n_out)
+    k_last = arr["k_last"]
+    d_large = float(p["diameter_large_m"])
+    d_thr = DEAD_ZONE_THRESHOLD_D * d_large
+    dead = dead_zone_fraction(f["initial_ids"].data, f["initial_positions_xz"].data,
+                              f[f"snapshot_{k_last}_ids"].data, f[f"snapshot_{k_last}_positions_xz"].data, d_thr)
     return dict(
         bottom=p["bottom"], state_id=rec.state_id, n_grains=int(a["n_grains_bed"]),
         timestep_s=float(a["timestep_s"]), timestep_fraction=float(a["timestep_fraction"]),
@@ -369,266 +527,198 @@ def analyze_run(rec) -> dict:
         discharged_mass_kg=float(np.sum(ex_m)), discharged_fraction=float(np.sum(ex_m) / bed_mass),
         discharged_mass_per_outlet_kg=[float(np.sum(ex_m[outlet == j])) for j in range(n_out)],
         mean_flow_rate_kg_per_s=rate.rate_kg_per_s, mean_flow_rate_se_kg_per_s=rate.rate_se_kg_per_s,
-        mean_flow_rate_grains_per_s=count_rate,
+        mean_flow_rate_grains_per_s=rate.rate_kg_per_s / (bed_mass / float(a["n_grains_bed"])),
         max_bottom_pressure_Pa=float(np.nanmax(dynamic)),
         max_static_bottom_pressure_Pa=float(np.nanmax(static)),
         mean_bottom_pressure_static_Pa=float(np.nanmean(static)),
         mean_bottom_pressure_discharge_Pa=float(np.nanmean(dynamic)),
-        pressure_window_s=min(p_window, t_end - t_open),
-        outlet_segments=outlet_segments(pres.shape[1], n_out),
-        outlet_segment_pressure_ratio=float(np.nanmean(dynamic[outlet_segments(pres.shape[1], n_out)])
-                                            / np.nanmean(dynamic)),
+        pressure_window_s=min(arr["p_window"], t_end - t_open),
+        outlet_segments=seg_out,
+        outlet_segment_pressure_ratio=float(np.nanmean(dynamic[seg_out]) / np.nanmean(dynamic)),
         segment_pressure_static_Pa=[float(v) for v in static],
         segment_pressure_discharge_Pa=[float(v) for v in dynamic],
         dead_zone_fraction=dead, dead_zone_threshold_m=d_thr,
         arch_events=events, n_arch_events=len(events), arch_alternations=alternations(events),
-        arch_window_s=window, arch_grains_recorded="arch_snapshot_time" in f,
+        # arches that broke (flow resumed at that outlet), e.g. under the other outlet's flow
+        n_arches_broken=sum(1 for e in events if not e["ongoing"]),
+        grains_before_first_arch=grains_before_first_arch(ex_t, outlet, events, t_open, n_out),
+        arch_window_s=arr["window"], arch_grains_recorded="arch_snapshot_time" in f,
+        outlet_width_m=float(a["outlet_width_m"]), outlet_over_d_large=float(a["outlet_width_m"]) / d_large,
+        seed=int(p["seed"]),
         cpu_time_s=float(a["cpu_time_s"]),
         particle_steps=int(a["particle_steps"]), level=rec.settings.get("level", "?"),
-        _series=dict(t=t - t_open, pressure=pres, mean_bottom=mean_bottom, tt=tt, mm=mm,
-                     ex_t=ex_t - t_open, ex_m=ex_m, outlet=outlet, t_end=t_end - t_open),
-        _geometry=dict(width=width, outlet_width=float(a["outlet_width_m"]), angle=float(a["hopper_angle_deg"]),
-                       n_outlets=n_out, height=float(np.max(f["initial_positions_xz"].data[:, 1])) + 0.02),
-        pattern_snapshot_time_s=float(f["snapshot_time"].data[k_pat] - t_open),
-        _fields=dict(arches=arch_views, initial_ids=f["initial_ids"].data, initial_positions_xz=f["initial_positions_xz"].data,
-                     last_ids=f[f"snapshot_{k_pat}_ids"].data,
-                     last_pos=f[f"snapshot_{k_pat}_positions_xz"].data,
-                     last_vel=f[f"snapshot_{k_pat}_velocities_xz"].data),
+        pattern_snapshot_time_s=arr["pattern"]["time"],
     )
 
 
-# ---- the report -------------------------------------------------------------------------------
+# ---- the comparison with the seed ------------------------------------------------------------------
 
-#: relative resolution of a bottom-pressure comparison: the time-step study's run-to-run
-#: differences of the bottom-mean pressures were 0.3-6.8 % (docs/silo_bottoms_2d.md)
-PRESSURE_RESOLUTION_REL = 0.07
-#: the largest single-segment mean is noisier: it changed by up to 12 % between the two steps
-MAX_SEGMENT_RESOLUTION_REL = 0.15
-
-
-def _ordering_row(quantity, values, want_hi, want_lo, resolution=PRESSURE_RESOLUTION_REL, unit="Pa"):
-    """Row checking that ``want_hi`` has the largest and ``want_lo`` the smallest of
-    ``values``, each by more than ``resolution`` (relative) over the next one."""
-    hi, lo = _ordering_rows(quantity, values, want_hi, want_lo, resolution, unit)
-    ok = hi["verdict"] == lo["verdict"] == "reproduced"
-    return _row(quantity + ": highest / lowest", f"{want_hi} / {want_lo}",
-                hi["ours"].split(" ")[0] + " / " + lo["ours"], hi["difference"] + "; " + lo["difference"],
-                hi["tolerance"], "reproduced" if ok else "not reproduced")
-
-
-def _ordering_rows(quantity, values, want_hi, want_lo, resolution=PRESSURE_RESOLUTION_REL, unit="Pa"):
-    """Two rows: ``want_hi`` is the largest of ``values`` and ``want_lo`` the smallest,
-    each by a relative margin > ``resolution`` over the next value."""
+def extreme(values: dict, which: str) -> tuple:
+    """(key, relative margin) of the largest (``which="highest"``) or smallest
+    (``"lowest"``) of ``values``: margin = (v_1st - v_2nd) / |v_2nd| for the highest,
+    (v_2nd - v_1st) / |v_2nd| for the lowest [1] (>= 0)."""
+    if which not in ("highest", "lowest"):
+        raise ValueError(f"which: 'highest' or 'lowest', got {which!r}")
+    if len(values) < 2:
+        raise ValueError(f"values: need at least two to order, got {len(values)}")
     order = sorted(values, key=values.get)
-    lo, hi = order[0], order[-1]
-    m_hi = (values[order[-1]] - values[order[-2]]) / abs(values[order[-2]])
-    m_lo = (values[order[1]] - values[order[0]]) / abs(values[order[1]])
-    listing = "(" + ", ".join(f"{b} {values[b]:.4g}" for b in BOTTOM_ORDER) + f" {unit})"
-    tol = f"ordering, margin > {100 * resolution:.0f} %"
-    return [_row(quantity + ": highest", want_hi, f"{hi} {listing}", f"margin {100 * m_hi:.1f} %", tol,
-                 "reproduced" if hi == want_hi and m_hi > resolution else "not reproduced"),
-            _row(quantity + ": lowest", want_lo, f"{lo} {listing}", f"margin {100 * m_lo:.1f} %", tol,
-                 "reproduced" if lo == want_lo and m_lo > resolution else "not reproduced")]
+    if which == "highest":
+        return order[-1], (values[order[-1]] - values[order[-2]]) / abs(values[order[-2]])
+    return order[0], (values[order[1]] - values[order[0]]) / abs(values[order[1]])
 
 
-def _row(quantity, paper, ours, difference, tolerance, verdict):
-    return dict(quantity=quantity, paper=paper, ours=ours, difference=difference,
-                tolerance=tolerance, verdict=verdict)
+def is_extreme(values: dict, want: str, which: str, resolution_rel: float) -> bool:
+    """True when ``want`` is the ``which`` ("highest" / "lowest") of ``values`` by a
+    relative margin > ``resolution_rel`` over the next one (inside it the two are equal)."""
+    key, margin = extreme(values, which)
+    return key == want and margin > resolution_rel
 
 
-ARCH_STUDY_KEYS = ("runs", "by_outlet_width")
+def _listing(values: dict, unit: str, digits: int = 4) -> str:
+    return ", ".join(f"{b} {values[b]:.{digits}g}" for b in BOTTOM_ORDER if b in values) + f" {unit}"
 
 
-def load_arch_study(out_root: str):
-    """The arching study's summary (this folder's ``arch_study.json`` or the stored copy
-    ``docs/studies/silo_bottoms_2d_arch.json``; ``source`` says which), or None."""
-    return studies.load(out_root, SCENARIO, "arch", ARCH_STUDY_KEYS)
-
-
-def store_arch_study(out_root: str, stored_on: str, commit: str) -> str:
-    """Keep this results folder's arching-study summary in the repository (docs/studies)."""
-    return studies.store(out_root, SCENARIO, "arch", ARCH_STUDY_KEYS, stored_on, commit)
-
-
-def arch_study_row(study, seed_width_m: float):
-    """Report row: arching over the seed's outlet width in the emptied double bottoms of
-    the arching study."""
-    widths = study["by_outlet_width"]
-    seed_w = [w for w in widths if abs(w["outlet_width_m"] - seed_width_m) < 1e-9]
-    others = "; ".join(f"D = {1e3 * w['outlet_width_m']:.0f} mm (D/d = {w['outlet_over_d_large']:.2f}): "
-                       f"{w['runs_with_arches']}/{w['n_runs']} runs arched, {w['runs_with_alternation']} alternated, "
-                       f"{w.get('runs_with_broken_arch', 0)} with an arch that broke, {w['runs_jammed']} jammed"
-                       for w in widths)
-    n_grains = sorted({r["n_grains"] for r in study["runs"]})
-    ours = f"{others} ({'/'.join(map(str, n_grains))} discs, emptied; {study['source']})"
-    alt = sum(w["runs_with_alternation"] for w in seed_w)
-    verdict = "reproduced" if alt > 0 else "not reproduced"
-    return _row("arching study: arches over the seed's 0.04 m outlets, emptied double bottom",
-                "arches alternate between the outlets (4.7-13 s right, 18 s left, 100 s right)", ours, "",
-                ">= 1 alternation at the seed's width", verdict)
-
-
-def report_rows(cases: dict, arch_study=None) -> list:
-    """Rows comparing the bottoms with seed 002's claims (``cases``: bottom -> result;
-    ``arch_study``: the arching study's summary, :func:`load_arch_study`)."""
+def _ordering_rows(quantity: str, values: dict, resolution: float, unit: str, claims, key: str) -> list:
+    """Rows for "highest: flat" and "lowest: double" of one quantity (``claims`` =
+    (highest claim, lowest claim) of :data:`PAPER`)."""
     rows = []
-    study_rows = ([] if arch_study is None
-                  else [arch_study_row(arch_study, SiloBottoms2DParams().outlet_width_double_m)])
-    have = all(b in cases for b in BOTTOM_ORDER)
-    if not have:
-        return [_row("all three bottoms", "flat, hopper, double", ", ".join(sorted(cases)), "", "",
-                     "not reproduced")] + study_rows
-    q = {b: cases[b]["mean_flow_rate_kg_per_s"] for b in BOTTOM_ORDER}
-    se = {b: cases[b]["mean_flow_rate_se_kg_per_s"] for b in BOTTOM_ORDER}
-    best = max(q, key=q.get)
-    margin = q["flat"] - max(q["hopper"], q["double"])
-    rows.append(_row("highest mean flow rate", "flat",
-                     f"{best} (flat {q['flat']:.4g}, hopper {q['hopper']:.4g}, double {q['double']:.4g} kg/s)",
-                     f"flat - next = {margin:.3g} kg/s", "ordering; margin > 2 s.e.",
-                     "reproduced" if best == "flat" and margin > 2 * max(se.values()) else "not reproduced"))
-    pm = {b: cases[b]["mean_bottom_pressure_discharge_Pa"] for b in BOTTOM_ORDER}
-    hi, lo = max(pm, key=pm.get), min(pm, key=pm.get)
-    w = cases["flat"]["pressure_window_s"]
-    rows += _ordering_rows("mean bottom pressure at rest (before opening)",
-                           {b: cases[b]["mean_bottom_pressure_static_Pa"] for b in BOTTOM_ORDER}, "flat", "double")
-    rows += _ordering_rows(f"mean bottom pressure, first {w:.3g} s of discharge",
-                           {b: cases[b]["mean_bottom_pressure_discharge_Pa"] for b in BOTTOM_ORDER}, "flat", "double")
-    rows += _ordering_rows(f"max segment pressure, first {w:.3g} s of discharge",
-                           {b: cases[b]["max_bottom_pressure_Pa"] for b in BOTTOM_ORDER}, "flat", "double",
-                           resolution=MAX_SEGMENT_RESOLUTION_REL)
-    ratio = {b: cases[b]["outlet_segment_pressure_ratio"] for b in BOTTOM_ORDER}
-    rows.append(_row("segments next to the outlets carry the highest pressure (discharge window)",
-                     "high pressure in the segments close to the outlets",
-                     "outlet segments / all segments: " + ", ".join(f"{b} {ratio[b]:.2f}" for b in BOTTOM_ORDER),
-                     "", "ratio > 1 for every bottom",
-                     "reproduced" if all(v > 1 for v in ratio.values()) else "not reproduced"))
-    ev = cases["double"]["arch_events"]
-    per = [sum(1 for e in ev if e["outlet"] == j) for j in (0, 1)]
-    alt = cases["double"]["arch_alternations"]
-    rows.append(_row("arching alternates between the two outlets (double)",
-                     "arches right 4.7-13 s, left from 18 s, right at 100 s",
-                     f"{len(ev)} arch events (left {per[0]}, right {per[1]}), {alt} alternations "
-                     f"in {cases['double']['discharge_time_s']:.3g} s",
-                     "", ">= 1 alternation", "reproduced" if alt >= 1 else "not reproduced"))
-    rows += study_rows
-    dz = {b: cases[b]["dead_zone_fraction"] for b in BOTTOM_ORDER}
-    rows.append(_row("dead zones in the flat bottom (largest dead-zone fraction)", "flat",
-                     f"{max(dz, key=dz.get)} (flat {dz['flat']:.3g}, hopper {dz['hopper']:.3g}, double {dz['double']:.3g})",
-                     "", "ordering", "reproduced" if max(dz, key=dz.get) == "flat" else "not reproduced"))
-    rows.append(_row("time step", "5.2711e-6 s", f"{cases['flat']['timestep_s']:.4g} s "
-                     f"({cases['flat']['timestep_fraction']:.3g} x sqrt(m_min/kn_wall))", "", "", "no paper value"))
+    for which, want, claim in (("highest", "flat", claims[0]), ("lowest", "double", claims[1])):
+        got, margin = extreme(values, which)
+        rows.append(paper.row(f"{quantity}: {which}", PAPER[claim], f"{got} ({_listing(values, unit)})",
+                              holds=is_extreme(values, want, which, resolution), headline=f"{key}_{which}",
+                              note=f"{got} {which} by {100 * margin:.1f} % over the next; resolution "
+                                   f"{100 * resolution:.0f} %"))
     return rows
 
 
-def analyze(out_root: str) -> dict:
-    """Read every completed run of this scenario under ``out_root`` and write
-    ``out_root/silo_bottoms_2d/summary.json`` (see module docstring); returns it."""
-    from .figures import silo_bottoms_2d as figs
-    run_dir = os.path.join(out_root, SCENARIO, "runs")
-    paths = sorted(glob.glob(os.path.join(run_dir, "*.h5")))
-    results = []
-    for path in paths:
-        try:
-            rec = io.read_run(path, scenario=SCENARIO)
-        except io.RunFileError:
-            continue
-        results.append(analyze_run(rec))
-    if not results:
-        raise io.RunFileError(f"{run_dir}: no completed {SCENARIO} run files")
-    # one case per bottom: the run with the largest time step (the production step;
-    # the time-step study's smaller steps are listed as extra_runs)
+def arch_resolved(case: dict) -> bool:
+    """Whether a double-bottom run can show the seed's arching: it discharged at least
+    until the seed's first arch (:data:`PAPER` ``first_arch_s``), or emptied, or arched."""
+    return bool(case["discharge_time_s"] >= PAPER["first_arch_s"].lo or case["discharge_end"] == "empty"
+                or case["n_arch_events"] > 0)
+
+
+def report_rows(by_bottom: dict) -> list:
+    """Rows comparing the bottoms with seed 002's claims (``by_bottom``: bottom -> case)."""
+    missing = [b for b in BOTTOM_ORDER if b not in by_bottom]
+    if missing:
+        why = f"no run of the {', '.join(missing)} bottom(s) in this results folder"
+        return [paper.row(q, PAPER[k], why, holds=None, headline=h) for q, k, h in (
+            ("highest mean flow rate", "flat_fastest", "flow_rate_highest"),
+            ("mean bottom pressure: highest", "mean_pressure_flat_highest", "pressure_discharge_highest"),
+            ("mean bottom pressure: lowest", "mean_pressure_double_lowest", "pressure_discharge_lowest"),
+            ("dead zones in the flat bottom", "dead_zones_flat", "dead_zone_flat"))]
+    c = {b: by_bottom[b] for b in BOTTOM_ORDER}
+    rows = []
+    q = {b: c[b]["mean_flow_rate_kg_per_s"] for b in BOTTOM_ORDER}
+    got, margin = extreme(q, "highest")
+    rows.append(paper.row("highest mean flow rate", PAPER["flat_fastest"], f"{got} ({_listing(q, 'kg/s')})",
+                          holds=is_extreme(q, "flat", "highest", FLOW_RATE_RESOLUTION_REL),
+                          headline="flow_rate_highest",
+                          note=f"{got} fastest by {100 * margin:.1f} % over the next (formal s.e. of the slopes "
+                               f"<= {max(c[b]['mean_flow_rate_se_kg_per_s'] for b in BOTTOM_ORDER):.2g} kg/s)"))
+    w = c["flat"]["pressure_window_s"]
+    mean_claims = ("mean_pressure_flat_highest", "mean_pressure_double_lowest")
+    rows += _ordering_rows("mean bottom pressure at rest (before opening)",
+                           {b: c[b]["mean_bottom_pressure_static_Pa"] for b in BOTTOM_ORDER},
+                           PRESSURE_RESOLUTION_REL, "Pa", mean_claims, "pressure_static")
+    rows += _ordering_rows(f"mean bottom pressure, first {w:.3g} s of discharge",
+                           {b: c[b]["mean_bottom_pressure_discharge_Pa"] for b in BOTTOM_ORDER},
+                           PRESSURE_RESOLUTION_REL, "Pa", mean_claims, "pressure_discharge")
+    rows += _ordering_rows(f"max segment pressure, first {w:.3g} s of discharge",
+                           {b: c[b]["max_bottom_pressure_Pa"] for b in BOTTOM_ORDER},
+                           MAX_SEGMENT_RESOLUTION_REL, "Pa", ("max_pressure_flat_highest", "max_pressure_double_lowest"),
+                           "max_segment_pressure")
+    ratio = {b: c[b]["outlet_segment_pressure_ratio"] for b in BOTTOM_ORDER}
+    rows.append(paper.row("segments next to the outlets carry the highest pressure (discharge window)",
+                          PAPER["outlet_segments_highest"],
+                          "outlet segments / all segments: " + _listing(ratio, "", 3).strip(),
+                          holds=all(v > 1 + MAX_SEGMENT_RESOLUTION_REL for v in ratio.values()),
+                          headline="outlet_segment_pressure"))
+    d = c["double"]
+    per = [sum(1 for e in d["arch_events"] if e["outlet"] == j) for j in (0, 1)]
+    resolved = arch_resolved(d)
+    rows.append(paper.row("arching alternates between the two outlets (double)", PAPER["arch_alternation"],
+                          f"{d['n_arch_events']} arch events (left {per[0]}, right {per[1]}), "
+                          f"{d['arch_alternations']} alternations in {d['discharge_time_s']:.3g} s",
+                          holds=d["arch_alternations"] >= 1, headline="arch_alternation", resolved=resolved,
+                          not_resolved_why="" if resolved else
+                          f"the discharge lasted {d['discharge_time_s']:.3g} s ({100 * d['discharged_fraction']:.0f} % "
+                          f"out, no arch) and ended before the seed's first arch at {PAPER['first_arch_s'].lo:g} s; "
+                          "the arching study empties the bed"))
+    dz = {b: c[b]["dead_zone_fraction"] for b in BOTTOM_ORDER}
+    got = max(dz, key=dz.get)
+    others = max(v for b, v in dz.items() if b != "flat")
+    rows.append(paper.row("dead zones in the flat bottom (largest dead-zone fraction)", PAPER["dead_zones_flat"],
+                          f"{got} ({_listing(dz, '', 3).strip()})",
+                          holds=dz["flat"] - others > DEAD_ZONE_RESOLUTION, headline="dead_zone_flat",
+                          note=f"grains present at the opening that moved < {c['flat']['dead_zone_threshold_m']:.4g} m "
+                               f"by the last snapshot, over all"))
+    rows.append(paper.row("time step [s]", None, c["flat"]["timestep_s"], headline="timestep",
+                          ours_text=f"{c['flat']['timestep_s']:.4g} s ({c['flat']['timestep_fraction']:.3g} x "
+                                    "sqrt(m_min/kn_wall))",
+                          note=f"a setting: the seed runs at {SEED_TIMESTEP_S:g} s (Table 1); the time-step study "
+                               "(docs/silo_bottoms_2d.md) finds flow rates within 1 % and bottom-mean pressures "
+                               "within 7 % at the seed's step"))
+    return rows
+
+
+def base_cases(cases: list) -> dict:
+    """One case per bottom: the run with the largest time step (the production step; the
+    time-step study's smaller steps are extra runs).  bottom -> case."""
     by_bottom = {}
-    for r in sorted(results, key=lambda r: -r["timestep_s"]):
-        by_bottom.setdefault(r["bottom"], r)
+    for c in sorted(cases, key=lambda c: -c["timestep_s"]):
+        by_bottom.setdefault(c["bottom"], c)
+    return by_bottom
+
+
+#: keys of an extra run (a run that is not its bottom's base case) kept in the summary
+EXTRA_RUN_KEYS = ("bottom", "state_id", "timestep_s", "mean_flow_rate_kg_per_s",
+                  "mean_bottom_pressure_discharge_Pa", "max_bottom_pressure_Pa")
+
+
+def summarize(cases: list) -> Summary:
+    """Summary numbers (``cases``: the base case of each bottom, in :data:`BOTTOM_ORDER`;
+    ``extra_runs``: the others' main numbers) and the report rows."""
+    if not cases:
+        raise ValueError("cases: no run to summarize")
+    by_bottom = base_cases(cases)
     chosen = [by_bottom[b] for b in BOTTOM_ORDER if b in by_bottom]
-    fig_dir = os.path.join(out_root, SCENARIO, "figures")
-    os.makedirs(fig_dir, exist_ok=True)
-    figures = figs.draw_all(chosen, fig_dir, out_root)
-    arch_study = load_arch_study(out_root)
-    for r in results:
-        r.pop("_series", None)
-        r.pop("_fields", None)
-        r.pop("_geometry", None)
-    levels = sorted({r["level"] for r in results})
-    cpu = float(sum(r["cpu_time_s"] for r in results))
-    psteps = float(sum(r["particle_steps"] for r in results))
-    summary = dict(
-        scenario=SCENARIO,
-        level=levels[0] if len(levels) == 1 else "mixed:" + ",".join(levels),
-        cases=[{k: v for k, v in r.items()} for r in chosen],
-        extra_runs=[{k: r[k] for k in ("bottom", "state_id", "timestep_s", "mean_flow_rate_kg_per_s",
-                                       "mean_bottom_pressure_discharge_Pa", "max_bottom_pressure_Pa")}
-                    for r in results if all(r is not c for c in chosen)],
-        cpu_time_s=cpu, particle_steps_per_s=psteps / max(cpu, 1e-9), nproc=os.cpu_count(),
-        figures=figures, report=report_rows({r["bottom"]: r for r in chosen}, arch_study),
-    )
-    io.write_json(os.path.join(out_root, SCENARIO, "summary.json"), summary)
-    return summary
+    extra = [{k: c[k] for k in EXTRA_RUN_KEYS} for c in cases if all(c is not b for b in chosen)]
+    return Summary(numbers=dict(cases=chosen, extra_runs=extra), report=report_rows(by_bottom))
 
 
 # ---- the arching study (yade_scripts/tables/silo_bottoms_2d.arches.table) ----------------------
 
-def grains_before_first_arch(exit_time, exit_outlet, events, t_open: float, n_outlets: int) -> list:
-    """Per outlet, the number of grains that left through it before its first arch
-    (the first avalanche), or None when that outlet never arched."""
-    te = _finite("exit_time", exit_time)
-    jo = np.asarray(exit_outlet, int)
-    out = []
-    for j in range(n_outlets):
-        first = [e["t_start_s"] for e in events if e["outlet"] == j]
-        out.append(int(np.sum((jo == j) & (te - t_open <= min(first) + 1e-12))) if first else None)
-    return out
+#: keys of one run of the arching study
+ARCH_STUDY_RUN_KEYS = ("state_id", "outlet_width_m", "outlet_over_d_large", "seed", "n_grains", "discharge_end",
+                       "discharge_time_s", "discharged_fraction", "n_arch_events", "arch_alternations",
+                       "arch_events", "n_arches_broken", "arch_grains_recorded", "grains_before_first_arch",
+                       "mean_flow_rate_kg_per_s", "cpu_time_s", "arch_window_s")
 
 
-def arch_study(out_root: str) -> dict:
-    """Arching of the double bottom against the outlet width: every completed run under
-    ``out_root/silo_bottoms_2d/runs`` (the table silo_bottoms_2d.arches.table), one row
-    each — outlet width D [m], D / d_large, seed, how the discharge ended, the fraction
-    discharged, the arch events (outlet, start and duration [s], arch grains), the
-    alternations between outlets and the grains through each outlet before its first
-    arch.  Writes ``out_root/silo_bottoms_2d/arch_study.json`` and the figure
-    ``figures/arch_study.{csv,png}`` (which outlet is flowing, per run); returns the dict."""
-    from .figures import silo_bottoms_2d as figs
-    run_dir = os.path.join(out_root, SCENARIO, "runs")
-    rows, cases = [], []
-    for path in sorted(glob.glob(os.path.join(run_dir, "*.h5"))):
-        try:
-            rec = io.read_run(path, scenario=SCENARIO)
-        except io.RunFileError:
-            continue
-        if rec.params["bottom"] != "double":
-            continue
-        c = analyze_run(rec)
-        s = c["_series"]
-        d_large = float(rec.params["diameter_large_m"])
-        rows.append(dict(
-            state_id=c["state_id"], outlet_width_m=float(rec.attrs["outlet_width_m"]),
-            outlet_over_d_large=float(rec.attrs["outlet_width_m"]) / d_large, seed=int(rec.params["seed"]),
-            n_grains=c["n_grains"], discharge_end=c["discharge_end"], discharge_time_s=c["discharge_time_s"],
-            discharged_fraction=c["discharged_fraction"], n_arch_events=c["n_arch_events"],
-            arch_alternations=c["arch_alternations"], arch_events=c["arch_events"],
-            # arches that broke (flow resumed at that outlet), e.g. under the other outlet's flow
-            n_arches_broken=sum(1 for e in c["arch_events"] if not e["ongoing"]),
-            arch_grains_recorded=c["arch_grains_recorded"],
-            grains_before_first_arch=grains_before_first_arch(s["ex_t"], s["outlet"], c["arch_events"], 0.0,
-                                                              c["_geometry"]["n_outlets"]),
-            mean_flow_rate_kg_per_s=c["mean_flow_rate_kg_per_s"], cpu_time_s=c["cpu_time_s"],
-            arch_window_s=c["arch_window_s"]))
-        cases.append(c)
+def arch_study_rows(cases: list) -> list:
+    """The arching study's rows from the cases of its runs: the double-bottom ones, widest
+    outlet first, then by seed."""
+    rows = [{k: c[k] for k in ARCH_STUDY_RUN_KEYS} for c in cases if c["bottom"] == "double"]
+    return sorted(rows, key=lambda r: (-r["outlet_width_m"], r["seed"]))
+
+
+def build_arches(runs) -> dict:
+    """The arching study from the run records of its table: arching of the double bottom
+    against the outlet width.  One row per double-bottom run — outlet width D [m],
+    D / d_large, seed, how the discharge ended, the fraction discharged, the arch events
+    (outlet, start and duration [s], arch grains), the alternations between outlets, the
+    broken arches and the grains through each outlet before its first arch — and a summary
+    per outlet width."""
+    rows = arch_study_rows([analyze_run(r) for r in runs])
     if not rows:
-        raise io.RunFileError(f"{run_dir}: no completed double-bottom {SCENARIO} run files")
-    order = sorted(range(len(rows)), key=lambda k: (-rows[k]["outlet_width_m"], rows[k]["seed"]))
-    rows = [rows[k] for k in order]
-    cases = [cases[k] for k in order]
-    fig_dir = os.path.join(out_root, SCENARIO, "figures")
-    os.makedirs(fig_dir, exist_ok=True)
-    figures = figs.draw_arch_study(cases, rows, fig_dir, out_root)
+        raise ValueError("runs: no double-bottom run among the arching study's runs")
     by_width = {}
     for r in rows:
         by_width.setdefault(r["outlet_width_m"], []).append(r)
-    summary = dict(
-        scenario=SCENARIO, study="arches", runs=rows, figures=figures,
-        cpu_time_s=float(sum(r["cpu_time_s"] for r in rows)), nproc=os.cpu_count(),
+    return dict(
+        study="arches", runs=rows, cpu_time_s=float(sum(r["cpu_time_s"] for r in rows)),
         by_outlet_width=[dict(outlet_width_m=w, outlet_over_d_large=rs[0]["outlet_over_d_large"], n_runs=len(rs),
                               runs_with_arches=sum(1 for r in rs if r["n_arch_events"] > 0),
                               runs_with_alternation=sum(1 for r in rs if r["arch_alternations"] > 0),
@@ -637,5 +727,28 @@ def arch_study(out_root: str) -> dict:
                               mean_discharged_fraction=float(np.mean([r["discharged_fraction"] for r in rs])))
                          for w, rs in sorted(by_width.items(), reverse=True)],
     )
-    io.write_json(studies.results_path(out_root, SCENARIO, "arch"), summary)
-    return summary
+
+
+def arches_report_rows(study: dict) -> list:
+    """Report row of the arching study: alternations over the seed's outlet width
+    (:class:`SiloBottoms2DParams` default) in the emptied double bottoms."""
+    seed_width_m = SiloBottoms2DParams().outlet_width_double_m
+    widths = study["by_outlet_width"]
+    seed_w = [w for w in widths if abs(w["outlet_width_m"] - seed_width_m) < 1e-9]
+    listing = "; ".join(f"D = {1e3 * w['outlet_width_m']:.0f} mm (D/d = {w['outlet_over_d_large']:.2f}): "
+                        f"{w['runs_with_arches']}/{w['n_runs']} runs arched, {w['runs_with_alternation']} alternated, "
+                        f"{w.get('runs_with_broken_arch', 0)} with an arch that broke, {w['runs_jammed']} jammed"
+                        for w in widths)
+    n_grains = sorted({r["n_grains"] for r in study["runs"]})
+    ours = f"{listing} ({'/'.join(map(str, n_grains))} discs, run until empty or jammed; {study.get('source', '?')})"
+    alt = sum(w["runs_with_alternation"] for w in seed_w)
+    return [paper.row(f"arching study: arches over the seed's {seed_width_m:g} m outlets, emptied double bottom",
+                      PAPER["arch_alternation"], ours, holds=bool(seed_w) and alt > 0, headline="arch_study_alternation",
+                      note=f"{sum(w['n_runs'] for w in seed_w)} runs at the seed's width")]
+
+
+STUDIES = {
+    "arches": Study(
+        title="silo_bottoms_2d: arching of the double bottom against the outlet width (beds emptied)",
+        required_keys=("runs", "by_outlet_width"), report_rows=arches_report_rows, build=build_arches),
+}

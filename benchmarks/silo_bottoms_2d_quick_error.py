@@ -47,15 +47,15 @@ def main(argv=None):
         ns, nl = split(n)
         row = {"bottom": a.bottom, "n_small": ns, "n_large": nl}
         p = params_for_level("silo_bottoms_2d", a.level, row)
-        path = os.path.join(a.out, "silo_bottoms_2d", "runs", f"{p.state_id}.h5")
-        if not io.is_complete(path, "silo_bottoms_2d"):
+        path = io.run_path(a.out, A.SCENARIO, p.state_id)
+        if not io.is_complete(path, A.SCENARIO):
             cmd = ["nice", "-n", "5", os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
                    os.path.join(REPO, "yade_scripts", "silo_bottoms_2d.py"), "--level", a.level,
                    "--out", a.out] + sum((["--set", f"{k}={v}"] for k, v in row.items()), [])
             res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
             if res.returncode != 0:
                 sys.exit(f"run failed: {res.stderr[-2000:]}")
-        rec = io.read_run(path, scenario="silo_bottoms_2d")
+        rec = io.read_run(path, scenario=A.SCENARIO)
         results.append((n, rec, A.analyze_run(rec)))
     print("| discs | flow rate [kg/s] | flow rate [grains/s] | mean p static [Pa] | mean p discharge [Pa] "
           "| arch events | discharged | CPU [s] | particle-steps/s |")

@@ -27,7 +27,7 @@ from analysis import io  # noqa: E402
 from analysis import silo_bottoms_2d as A  # noqa: E402
 from silolib.params import params_for_level  # noqa: E402
 
-SEED_STEP_S = 5.2711e-6
+SEED_STEP_S = A.SEED_TIMESTEP_S   # seed 002, Table 1
 
 
 def run(level, out, sets):
@@ -41,8 +41,8 @@ def run(level, out, sets):
 
 
 def find(out, params):
-    path = os.path.join(out, "silo_bottoms_2d", "runs", f"{params.state_id}.h5")
-    return A.analyze_run(io.read_run(path, scenario="silo_bottoms_2d")) if io.is_complete(path, "silo_bottoms_2d") else None
+    path = io.run_path(out, A.SCENARIO, params.state_id)
+    return A.analyze_run(io.read_run(path, scenario=A.SCENARIO)) if io.is_complete(path, A.SCENARIO) else None
 
 
 def main(argv=None):

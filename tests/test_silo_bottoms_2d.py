@@ -1,16 +1,19 @@
 """Tests of silo_bottoms_2d (seed 002): parameters, geometry, analysis on synthetic
-data with known answers, the level tables, and one real smoke run of YADE."""
+data with known answers, the scenario interface and its comparison with the seed, the
+arching study, the level tables, and real smoke runs of YADE."""
+import json
 import math
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from analysis import io
+from analysis import io, paper, pipeline, scenario
 from analysis import silo_bottoms_2d as A
+from analysis.figures import silo_bottoms_2d as F
 from silolib import materials
+from silolib.constants import GRAVITY
 from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments
 from silolib.params import params_for_level
 from silolib.params.silo_bottoms_2d import LEVELS, SiloBottoms2DParams
@@ -44,23 +47,23 @@ def test_seed_damping_is_overdamped_and_capped():
     assert d["cn_wall"] == pytest.approx(2 * d["cn_grain"], rel=1e-4)
 
 
-@pytest.mark.parametrize("bad", [
-    dict(bottom="conical"),
-    dict(n_small=-1),
-    dict(diameter_small_m=-0.006),
-    dict(diameter_large_m=float("nan")),
-    dict(density_kg_m3=0.0),
-    dict(outlet_width_single_m=0.4),
-    dict(bottom="double", outlet_width_double_m=0.2),
-    dict(n_small=0, n_large=0),
-    dict(n_large=40000),                       # more grains than fit
-    dict(diameter_large_m=0.09, n_large=10),   # grain larger than the outlet
-    dict(kn_wall_N_m=1e5),                     # > 2 kn_grain: no wall material in series
-    dict(timestep_s=1e-3),                     # above the critical step
-    dict(friction_grain=-0.1),
+@pytest.mark.parametrize("bad,match", [
+    (dict(bottom="conical"), r"^bottom: must be one of"),
+    (dict(n_small=-1), r"^n_small: must be >= 0"),
+    (dict(diameter_small_m=-0.006), r"^diameter_small_m: must be > 0"),
+    (dict(diameter_large_m=float("nan")), r"^diameter_large_m: must be finite"),
+    (dict(density_kg_m3=0.0), r"^density_kg_m3: must be > 0"),
+    (dict(outlet_width_single_m=0.4), r"^outlet_width_single_m: outlet 0.4 m must be smaller"),
+    (dict(bottom="double", outlet_width_double_m=0.2), r"^outlet_width_double_m: outlet 0.2 m must be smaller"),
+    (dict(n_small=0, n_large=0), r"^n_small: n_small \+ n_large must be >= 1"),
+    (dict(n_large=40000), r"^n_large: 43500 grains need about"),                     # more grains than fit
+    (dict(diameter_large_m=0.09, n_large=10), r"^diameter_large_m: largest grain 0.09 m does not pass"),
+    (dict(kn_wall_N_m=1e5), r"^kn_wall_N_m: must not exceed 2 × kn_grain_N_m"),     # no wall material in series
+    (dict(timestep_s=1e-3), r"^timestep_s: 0.001 s is not below the critical step"),
+    (dict(friction_grain=-0.1), r"^friction_grain: must be >= 0"),
 ])
-def test_bad_input_is_refused(bad):
-    with pytest.raises(ValueError):
+def test_bad_input_is_refused(bad, match):
+    with pytest.raises(ValueError, match=match):
         SiloBottoms2DParams(**bad)
 
 
@@ -137,9 +140,9 @@ def test_segment_pressure_known_value():
     p = A.segment_pressure(f, np.array([0.04, 0.02]), 0.0075)
     assert p[0, 0] == pytest.approx(1.0 / (0.04 * 0.0075))
     assert p[0, 1] == pytest.approx(2.0 / (0.02 * 0.0075))
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="normal_force: contains NaN"):
         A.segment_pressure([np.nan, 1.0], [0.04, 0.04], 0.0075)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="segment_length, thickness: must be > 0"):
         A.segment_pressure([1.0, 1.0], [0.04, 0.0], 0.0075)
 
 
@@ -316,81 +319,6 @@ def test_mean_flow_rate_constant_flow():
     assert r.rate_kg_per_s == pytest.approx(0.3, rel=1e-9)
 
 
-# ---- one real smoke run -------------------------------------------------------------------------
-
-def test_smoke_run_and_analyze(tmp_path):
-    cmd = [os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
-           os.path.join(REPO, "yade_scripts", "silo_bottoms_2d.py"), "--level", "smoke",
-           "--out", str(tmp_path), "--set", "bottom=double"]
-    res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=170)
-    assert res.returncode == 0, res.stderr[-2000:]
-    runs = list((tmp_path / "silo_bottoms_2d" / "runs").glob("*.h5"))
-    assert len(runs) == 1
-    rec = io.read_run(str(runs[0]), scenario="silo_bottoms_2d")
-    assert rec.completed
-    t = rec.time
-    assert np.all(np.diff(t) <= 0.1 + 1e-9)            # >= 10 Hz
-    n0 = int(rec.attrs["n_grains_bed"])
-    assert n0 == 300
-    # grains stay in the plane and mass is conserved (in silo + discharged)
-    assert rec.series("discharged_count")[-1].sum() + rec.series("grains_in_cell")[-1].sum() <= n0
-    assert rec.series("discharged_count")[-1].sum() > 0
-    seg = rec.series("bottom_segment_normal_force")
-    assert seg.shape[1] == 10
-    # before the opening the bed rests on bottom + lids: the segments carry part of its weight
-    t_open = rec.attrs["outlet_open_time_s"]
-    weight = rec.attrs["bed_mass_kg"] * 9.81
-    static = seg[(t > t_open - 0.05) & (t <= t_open)].mean(axis=0).sum()
-    assert 0.2 * weight < static < 1.5 * weight
-    s = A.analyze(str(tmp_path))
-    assert [c["bottom"] for c in s["cases"]] == ["double"]
-    c = s["cases"][0]
-    for key in ("mean_flow_rate_kg_per_s", "max_bottom_pressure_Pa", "dead_zone_fraction", "arch_events"):
-        assert key in c
-    assert c["mean_flow_rate_kg_per_s"] > 0
-    assert s["cpu_time_s"] > 0 and s["particle_steps_per_s"] > 0
-    for f in s["figures"]:
-        assert (tmp_path / f).exists()
-    assert os.path.exists(tmp_path / "silo_bottoms_2d" / "summary.json")
-
-
-def test_smoke_narrow_outlets_arch(tmp_path):
-    """Two 16 mm outlets (2-3 grains wide) arch at once: the scene stores an arch snapshot
-    per outlet and the analysis finds a chain of touching grains across each."""
-    cmd = [os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
-           os.path.join(REPO, "yade_scripts", "silo_bottoms_2d.py"), "--level", "smoke",
-           "--out", str(tmp_path), "--set", "bottom=double", "--set", "outlet_width_double_m=0.016"]
-    res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=170)
-    assert res.returncode == 0, res.stderr[-2000:]
-    s = A.analyze(str(tmp_path))
-    ev = s["cases"][0]["arch_events"]
-    assert sorted(e["outlet"] for e in ev) == [0, 1]
-    # both outlets arched and the bed came to rest: the run stops as jammed, not at its duration
-    assert s["cases"][0]["discharge_end"] == "jammed"
-    assert all(e["ongoing"] for e in ev)
-    rec = io.read_run(str(next((tmp_path / "silo_bottoms_2d" / "runs").glob("*.h5"))), scenario="silo_bottoms_2d")
-    rows = rec.fields["arch_snapshot_grains"].data
-    centres = rec.fields["outlet_centres"].data
-    for e in ev:
-        assert e["n_arch_grains"] >= 2
-        g = rows[np.isin(rows[:, 1], e["arch_grain_ids"])]
-        xc = centres[e["outlet"]]
-        # the arch spans the 16 mm outlet and sits on it (its top below 3 large diameters)
-        assert (g[:, 2] - g[:, 4]).min() < xc - 0.008 < xc + 0.008 < (g[:, 2] + g[:, 4]).max()
-        assert 0 < e["arch_top_m"] < 3 * 0.0075
-    assert "silo_bottoms_2d/figures/arches.png" in s["figures"]
-    study = A.arch_study(str(tmp_path))
-    (row,) = study["runs"]
-    assert row["discharge_end"] == "jammed" and row["grains_before_first_arch"] == [0, 0]
-    assert study["by_outlet_width"][0]["runs_jammed"] == 1
-    assert abs(row["outlet_over_d_large"] - 0.016 / 0.0075) < 1e-12
-    assert (tmp_path / "silo_bottoms_2d" / "arch_study.json").exists()
-    assert all((tmp_path / f).exists() for f in study["figures"])
-    # the report now carries the study's row, from this folder's study
-    rows = [r for r in A.analyze(str(tmp_path))["report"] if r["quantity"].startswith("arching study")]
-    assert len(rows) == 1 and "this results folder" in rows[0]["ours"] and "D = 16 mm" in rows[0]["ours"]
-
-
 def test_outlet_segments_match_the_geometry():
     assert A.outlet_segments(10, 1) == [4, 5]
     assert A.outlet_segments(10, 2) == [2, 7]
@@ -406,10 +334,243 @@ def test_outlet_segments_match_the_geometry():
         assert touching == A.outlet_segments(10, n_out)
 
 
-def test_pressure_ordering_needs_a_margin():
-    ok = A._ordering_row("p", {"flat": 100.0, "hopper": 90.0, "double": 80.0}, "flat", "double")
-    assert ok["verdict"] == "reproduced"
-    close = A._ordering_row("p", {"flat": 100.0, "hopper": 99.0, "double": 80.0}, "flat", "double")
-    assert close["verdict"] == "not reproduced"
-    wrong = A._ordering_row("p", {"flat": 80.0, "hopper": 90.0, "double": 100.0}, "flat", "double")
-    assert wrong["verdict"] == "not reproduced"
+# ---- the scenario interface and the comparison with the seed -------------------------------------
+
+def test_module_implements_the_interface():
+    scenario.check_module(A, "silo_bottoms_2d")
+    for name, entry in A.PAPER.items():
+        assert entry.source.startswith("seed 002, "), name
+    # every ordering claim states its resolution in its criterion
+    for name in ("flat_fastest", "mean_pressure_flat_highest", "mean_pressure_double_lowest",
+                 "max_pressure_flat_highest", "max_pressure_double_lowest"):
+        assert "is 'equal'" in A.PAPER[name].criterion and "%" in A.PAPER[name].criterion, name
+    # the headlines the speed-against-error sweep compares (docs/speed_error/silo_bottoms_2d.json)
+    with open(os.path.join(REPO, "docs", "speed_error", "silo_bottoms_2d.json")) as f:
+        stored = json.load(f)
+    assert [[h.key, h.label, h.unit] for h in A.HEADLINES] == stored["headlines"]
+    assert {h.key: h.why_not_in_max for h in A.HEADLINES if not h.in_max} == stored["not_in_max"]
+    assert set(A.STUDIES) == {"arches"}
+    assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", "silo_bottoms_2d.arches.table"))
+
+
+def test_extreme_and_resolution():
+    v = {"flat": 100.0, "hopper": 90.0, "double": 80.0}
+    assert A.extreme(v, "highest") == ("flat", pytest.approx(10 / 90))
+    assert A.extreme(v, "lowest") == ("double", pytest.approx(10 / 90))
+    assert A.is_extreme(v, "flat", "highest", 0.07) and A.is_extreme(v, "double", "lowest", 0.07)
+    # 11 % apart: "equal" at a 15 % resolution
+    assert not A.is_extreme(v, "flat", "highest", 0.15)
+    # inside the resolution: equal, so the claim does not hold
+    close = {"flat": 100.0, "hopper": 99.0, "double": 80.0}
+    assert not A.is_extreme(close, "flat", "highest", 0.07)
+    assert not A.is_extreme({"flat": 80.0, "hopper": 90.0, "double": 100.0}, "flat", "highest", 0.07)
+    with pytest.raises(ValueError, match="which: 'highest' or 'lowest'"):
+        A.extreme(v, "largest")
+    with pytest.raises(ValueError, match="values: need at least two"):
+        A.extreme({"flat": 1.0}, "highest")
+
+
+def _case(bottom, **kw):
+    """A synthetic case with the keys summarize reads."""
+    c = dict(bottom=bottom, state_id=f"{bottom}{kw.pop('tag', '')}", timestep_s=1.1e-5, timestep_fraction=0.25,
+             mean_flow_rate_kg_per_s=0.2, mean_flow_rate_se_kg_per_s=1e-4, mean_bottom_pressure_static_Pa=1000.0,
+             mean_bottom_pressure_discharge_Pa=1000.0, max_bottom_pressure_Pa=1500.0, pressure_window_s=0.5,
+             outlet_segment_pressure_ratio=1.5, arch_events=[], n_arch_events=0, arch_alternations=0,
+             discharge_time_s=1.0, discharged_fraction=0.4, discharge_end="duration", dead_zone_fraction=0.0,
+             dead_zone_threshold_m=0.0075)
+    c.update(kw)
+    return c
+
+
+def _seed_like_cases():
+    """The seed's orderings, each by a margin beyond its resolution."""
+    return [_case("flat", mean_flow_rate_kg_per_s=0.30, mean_bottom_pressure_static_Pa=1400.0,
+                  mean_bottom_pressure_discharge_Pa=1400.0, max_bottom_pressure_Pa=2000.0, dead_zone_fraction=0.07),
+            _case("hopper", mean_flow_rate_kg_per_s=0.25, mean_bottom_pressure_static_Pa=1200.0,
+                  mean_bottom_pressure_discharge_Pa=1200.0, max_bottom_pressure_Pa=1600.0),
+            _case("double", mean_flow_rate_kg_per_s=0.15, mean_bottom_pressure_static_Pa=1000.0,
+                  mean_bottom_pressure_discharge_Pa=1000.0, max_bottom_pressure_Pa=1300.0)]
+
+
+def _verdicts(rows):
+    return {r["headline"]: r["verdict"] for r in rows}
+
+
+def test_summarize_picks_the_production_step_and_judges_the_seed_claims():
+    cases = _seed_like_cases()
+    small_step = _case("flat", tag="_seedstep", timestep_s=5.27e-6, mean_flow_rate_kg_per_s=0.01)
+    s = A.summarize(cases[:1] + [small_step] + cases[1:])
+    assert [c["bottom"] for c in s.numbers["cases"]] == ["flat", "hopper", "double"]
+    assert s.numbers["cases"][0]["state_id"] == "flat"                    # the largest step is the base case
+    assert s.numbers["extra_runs"] == [{k: small_step[k] for k in A.EXTRA_RUN_KEYS}]
+    assert set(s.numbers) == {"cases", "extra_runs"}
+    paper.check_rows(s.report, "test")
+    v = _verdicts(s.report)
+    for key in ("flow_rate_highest", "pressure_static_highest", "pressure_static_lowest",
+                "pressure_discharge_highest", "pressure_discharge_lowest", "max_segment_pressure_highest",
+                "max_segment_pressure_lowest", "outlet_segment_pressure", "dead_zone_flat"):
+        assert v[key] == paper.REPRODUCED, key
+    assert v["timestep"] == paper.NO_PAPER_VALUE
+    # a 1 s discharge that neither emptied nor arched ends before the seed's first arch (4.7 s)
+    assert v["arch_alternation"] == paper.NOT_RESOLVED
+    assert len({r["headline"] for r in s.report}) == len(s.report)        # stable, unique row keys
+
+
+def test_summarize_verdicts_follow_the_resolution():
+    cases = _seed_like_cases()
+    cases[0].update(mean_flow_rate_kg_per_s=0.26)             # 4 % above the hopper: "equal" at 5 %
+    cases[0].update(mean_bottom_pressure_static_Pa=1250.0)    # 4 % above the hopper: "equal" at 7 %
+    cases[2].update(outlet_segment_pressure_ratio=1.1)        # inside 15 % of 1
+    cases[1].update(dead_zone_fraction=0.065)                 # 0.005 below the flat's: inside 0.01
+    v = _verdicts(A.summarize(cases).report)
+    for key in ("flow_rate_highest", "pressure_static_highest", "outlet_segment_pressure", "dead_zone_flat"):
+        assert v[key] == paper.NOT_REPRODUCED, key
+    assert v["pressure_static_lowest"] == paper.REPRODUCED
+
+
+def test_arch_alternation_is_judged_once_the_run_can_show_it():
+    cases = _seed_like_cases()
+    ev = [dict(outlet=1, t_start_s=4.7, t_end_s=13.0, duration_s=8.3, ongoing=False),
+          dict(outlet=0, t_start_s=18.0, t_end_s=20.0, duration_s=2.0, ongoing=True)]
+    cases[2].update(discharge_time_s=20.0, arch_events=ev, n_arch_events=2, arch_alternations=A.alternations(ev))
+    assert _verdicts(A.summarize(cases).report)["arch_alternation"] == paper.REPRODUCED
+    # emptied without an arch: resolved, and not reproduced
+    cases[2].update(discharge_time_s=3.0, discharge_end="empty", arch_events=[], n_arch_events=0,
+                    arch_alternations=0)
+    assert _verdicts(A.summarize(cases).report)["arch_alternation"] == paper.NOT_REPRODUCED
+
+
+def test_missing_bottoms_are_not_reproduced():
+    rows = A.summarize([_case("double")]).report
+    assert rows and all(r["verdict"] == paper.NOT_REPRODUCED for r in rows)
+    assert all("no run of the flat, hopper bottom(s)" in r["ours"] for r in rows)
+    with pytest.raises(ValueError, match="cases: no run"):
+        A.summarize([])
+
+
+def _study(alternations_at_seed_width):
+    def width(w, alt):
+        return dict(outlet_width_m=w, outlet_over_d_large=w / 0.0075, n_runs=3, runs_with_arches=3,
+                    runs_with_alternation=alt, runs_with_broken_arch=1, runs_jammed=3, mean_discharged_fraction=0.5)
+    return dict(runs=[dict(n_grains=2500)], source="test",
+                by_outlet_width=[width(0.04, alternations_at_seed_width), width(0.03, 1)])
+
+
+def test_arches_report_row_looks_at_the_seed_width_only():
+    (row,) = A.arches_report_rows(_study(0))
+    assert row["verdict"] == paper.NOT_REPRODUCED and row["headline"] == "arch_study_alternation"
+    assert "D = 30 mm (D/d = 4.00): 3/3 runs arched, 1 alternated" in row["ours"]
+    (row,) = A.arches_report_rows(_study(1))
+    assert row["verdict"] == paper.REPRODUCED
+
+
+def test_stored_arches_study_is_found_and_reported(tmp_path):
+    study = A.STUDIES["arches"]
+    data = pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "arches", study)
+    assert data["source"].startswith("docs/studies/silo_bottoms_2d_arches.json (measured ")
+    assert len(data["runs"]) == 9 and [w["outlet_width_m"] for w in data["by_outlet_width"]] == [0.04, 0.035, 0.03]
+    (row,) = study.report_rows(data)
+    # the measured study: no arch at the seed's 0.04 m in 3 seeds, so no alternation there
+    assert row["verdict"] == paper.NOT_REPRODUCED and "D = 40 mm (D/d = 5.33): 0/3 runs arched" in row["ours"]
+
+
+# ---- real smoke runs ------------------------------------------------------------------------------
+
+def _smoke(tmp_path, *sets):
+    cmd = [os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
+           os.path.join(REPO, "yade_scripts", "silo_bottoms_2d.py"), "--level", "smoke",
+           "--out", str(tmp_path)] + sum((["--set", s] for s in sets), [])
+    res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=170)
+    assert res.returncode == 0, res.stderr[-2000:]
+    runs = io.completed_runs(str(tmp_path), "silo_bottoms_2d")
+    assert len(runs) == 1
+    return runs[0]
+
+
+def test_smoke_run_and_analyze(tmp_path):
+    rec = _smoke(tmp_path, "bottom=double")
+    assert rec.completed
+    t = rec.time
+    assert np.all(np.diff(t) <= 0.1 + 1e-9)            # >= 10 Hz
+    p = params_for_level("silo_bottoms_2d", "smoke", {"bottom": "double"})
+    n_created = p.n_small + p.n_large                   # from the parameters, not from the scene's bookkeeping
+    assert n_created == 300 and int(rec.attrs["n_grains_bed"]) == n_created
+    # independent expectation 1, exact grain balance: every created grain is either logged
+    # once at the exit (ids from the grains present at the opening) or still in the silo
+    f = rec.fields
+    exit_ids = f["exit_id"].data.astype(int)
+    initial_ids = f["initial_ids"].data.astype(int)
+    assert len(set(exit_ids)) == len(exit_ids) > 0 and set(exit_ids) <= set(initial_ids)
+    assert len(initial_ids) == n_created
+    bal = rec.attrs["grain_balance"]
+    assert bal["created"] == n_created and bal["discharged"] == len(exit_ids)
+    assert bal["in_scene"] + len(exit_ids) == n_created and bal["removed"] == bal["left_uncounted"] == 0
+    # independent expectation 2, mass: the logged exit masses are the sphere masses
+    # ρ π d³ / 6 of the grains that left (radii from the opening), to float rounding (1e-12)
+    radius = dict(zip(initial_ids, f["initial_radii"].data))
+    expected = sum(p.density_kg_m3 * math.pi / 6 * (2 * radius[i]) ** 3 for i in exit_ids)
+    assert float(np.sum(f["exit_mass"].data)) == pytest.approx(expected, rel=1e-12)
+    assert rec.attrs["bed_mass_kg"] == pytest.approx(
+        sum(p.density_kg_m3 * math.pi / 6 * (2 * r) ** 3 for r in f["initial_radii"].data), rel=1e-12)
+    seg = rec.series("bottom_segment_normal_force")
+    assert seg.shape[1] == 10
+    # before the opening the bed rests on bottom + lids: the segments carry part of its
+    # weight (bounds 0.2-1.5 W: the lids carry the rest, the bed is not fully at rest)
+    t_open = rec.attrs["outlet_open_time_s"]
+    weight = rec.attrs["bed_mass_kg"] * GRAVITY
+    static = seg[(t > t_open - 0.05) & (t <= t_open)].mean(axis=0).sum()
+    assert 0.2 * weight < static < 1.5 * weight
+    c = A.analyze_run(rec)
+    assert all(isinstance(v, (int, float, str, bool, list, type(None))) for v in c.values()), \
+        {k: type(v).__name__ for k, v in c.items()}
+    assert c["discharged_mass_kg"] == pytest.approx(expected, rel=1e-12)
+    s = pipeline.analyze_scenario(str(tmp_path), "silo_bottoms_2d")
+    assert [c["bottom"] for c in s["cases"]] == ["double"]
+    c = s["cases"][0]
+    for h in A.HEADLINES:
+        assert h.key in c
+    assert c["mean_flow_rate_kg_per_s"] > 0
+    assert s["cpu_time_s"] > 0 and s["particle_steps_per_s"] > 0
+    assert s["figures"] and all((tmp_path / f).exists() for f in s["figures"])
+    assert "silo_bottoms_2d/figures/double_outlet_timeline.png" in s["figures"]
+    assert os.path.exists(io.summary_path(str(tmp_path), "silo_bottoms_2d"))
+
+
+def test_smoke_narrow_outlets_arch(tmp_path):
+    """Two 16 mm outlets (2-3 grains wide) arch at once: the scene stores an arch snapshot
+    per outlet and the analysis finds a chain of touching grains across each; the arching
+    study builds from that run and reaches the report."""
+    rec = _smoke(tmp_path, "bottom=double", "outlet_width_double_m=0.016")
+    c = A.analyze_run(rec)
+    ev = c["arch_events"]
+    assert sorted(e["outlet"] for e in ev) == [0, 1]
+    # both outlets arched and the bed came to rest: the run stops as jammed, not at its duration
+    assert c["discharge_end"] == "jammed"
+    assert all(e["ongoing"] for e in ev)
+    rows = rec.fields["arch_snapshot_grains"].data
+    centres = rec.fields["outlet_centres"].data
+    for e in ev:
+        assert e["n_arch_grains"] >= 2
+        g = rows[np.isin(rows[:, 1], e["arch_grain_ids"])]
+        xc = centres[e["outlet"]]
+        # the arch spans the 16 mm outlet and sits on it (its top below 3 large diameters)
+        assert (g[:, 2] - g[:, 4]).min() < xc - 0.008 < xc + 0.008 < (g[:, 2] + g[:, 4]).max()
+        assert 0 < e["arch_top_m"] < 3 * 0.0075
+    s = pipeline.analyze_scenario(str(tmp_path), "silo_bottoms_2d")
+    assert "silo_bottoms_2d/figures/arches.png" in s["figures"]
+    # the study, built as pipeline.build_study does (this run is not a row of its table)
+    study = A.STUDIES["arches"].build([rec])
+    (row,) = study["runs"]
+    assert row["discharge_end"] == "jammed" and row["grains_before_first_arch"] == [0, 0]
+    assert study["by_outlet_width"][0]["runs_jammed"] == 1
+    assert abs(row["outlet_over_d_large"] - 0.016 / 0.0075) < 1e-12
+    paths = F.draw_study("arches", io.figure_dir(str(tmp_path), "silo_bottoms_2d"), [rec], study)
+    assert len(paths) == 4 and all(os.path.exists(p) for p in paths)
+    io.write_json(io.study_path(str(tmp_path), "silo_bottoms_2d", "arches"), io.json_safe(study))
+    # the report now carries the study's row, from this folder's study
+    rows = [r for r in pipeline.analyze_scenario(str(tmp_path), "silo_bottoms_2d")["report"]
+            if r["headline"] == "arch_study_alternation"]
+    assert len(rows) == 1 and "this results folder" in rows[0]["ours"] and "D = 16 mm" in rows[0]["ours"]
+    # a study without a double-bottom run is refused
+    with pytest.raises(ValueError, match="runs: no double-bottom run"):
+        A.build_arches([])

@@ -1,10 +1,12 @@
 """Figures of silo_bottoms_2d (seed 002): discharge curves, bottom-segment pressures
 against time, the average bottom pressure (its Fig. 9), flow-pattern snapshots
-coloured by layers (its Fig. 6) and the outlet-flowing timeline of the double bottom
-(its Fig. 8 arches).
+coloured by layers (its Fig. 6), the outlet-flowing timeline of the double bottom
+(its Fig. 8 arches), the arch grains, and the arching study's timeline.
 
-Each figure writes its data as CSV first (:func:`analysis.io.write_csv`) and draws
-the PNG from that CSV only (Agg backend; temporary name + ``os.replace``).
+:func:`draw` and :func:`draw_study` are called by :mod:`analysis.pipeline`; the curves
+are recomputed from the run records with :func:`analysis.silo_bottoms_2d.run_arrays`.
+Each figure writes its data as CSV first (:func:`analysis.io.write_csv`) and draws the
+PNG from that CSV only (Agg backend; temporary name + ``os.replace``).
 """
 from __future__ import annotations
 
@@ -12,9 +14,10 @@ import os
 
 import numpy as np
 
-from .. import io
-from analysis.figures.common import pyplot, save_png  # noqa: E402
-from .. import silo_bottoms_2d as an
+from analysis import io
+from analysis import silo_bottoms_2d as an
+from analysis.figures.common import pyplot, save_png
+from silolib.geometry.box import slot_bottom_profile
 
 N_LAYERS = 6               # colour layers of the flow-pattern snapshot (bed height / N_LAYERS thick)
 TIMELINE_DT_S = 0.01       # resolution of the flowing timeline [s]
@@ -22,11 +25,17 @@ STUDY_FLOWING_WINDOW_S = 0.2   # arching-study timeline: an outlet is drawn flow
 BOTTOM_CODE = {b: k for k, b in enumerate(an.BOTTOM_ORDER)}
 
 
-def discharge_csv(cases, path):
+def _items(runs, cases) -> list:
+    """(case, :func:`an.run_arrays` of its run) for each case, in the order of ``cases``."""
+    by_id = {r.state_id: r for r in runs}
+    return [(c, an.run_arrays(by_id[c["state_id"]])) for c in cases if c["state_id"] in by_id]
+
+
+def discharge_csv(items, path):
     """Long format: bottom code (0 flat, 1 hopper, 2 double), outlet, t [s], mass [kg]."""
     cols = dict(bottom=[], outlet=[], t=[], mass=[])
-    for c in cases:
-        s = c["_series"]
+    for c, a in items:
+        s = a["series"]
         n_out = int(s["outlet"].max()) + 1 if len(s["outlet"]) else 1
         for j in [-1] + list(range(n_out)):   # -1: all outlets together
             sel = np.ones(len(s["ex_t"]), bool) if j < 0 else s["outlet"] == j
@@ -54,19 +63,18 @@ def discharge_png(csv_path, png_path):
     ax.set_ylabel("discharged mass [kg]")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
-def pressure_csv(cases, path):
+def pressure_csv(items, path):
     """Long format: bottom code, t [s], p_0 … p_9 [Pa] (segments left to right), mean [Pa]."""
-    n_seg = max(c["_series"]["pressure"].shape[1] for c in cases)
+    n_seg = max(a["series"]["pressure"].shape[1] for _, a in items)
     cols = {"bottom": [], "t": []}
     for k in range(n_seg):
         cols[f"p_{k}"] = []
     cols["p_mean"] = []
-    for c in cases:
-        s = c["_series"]
+    for c, a in items:
+        s = a["series"]
         cols["bottom"] += [BOTTOM_CODE[c["bottom"]]] * len(s["t"])
         cols["t"] += list(s["t"])
         for k in range(n_seg):
@@ -95,8 +103,7 @@ def pressure_png(csv_path, png_path):
     axes[0].set_ylabel("normal pressure [Pa]")
     axes[0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
 def mean_pressure_png(csv_path, png_path):
@@ -112,16 +119,15 @@ def mean_pressure_png(csv_path, png_path):
     ax.set_ylabel("mean normal pressure on the bottom [Pa]")
     ax.legend()
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
-def pattern_csv(cases, path, rec_fields):
+def pattern_csv(items, path):
     """Grains of the flow-pattern snapshot (about half the bed left): bottom code, x, z [m], layer (0/1 from the height at
     the opening), vx, vz [m/s], displacement since the opening [m]."""
     cols = dict(bottom=[], x=[], z=[], layer=[], vx=[], vz=[], displacement=[])
-    for c in cases:
-        f = rec_fields[c["state_id"]]
+    for c, a in items:
+        f = a["pattern"]
         ids0 = f["initial_ids"]
         p0 = f["initial_positions_xz"]
         layer0 = an.layer_index(p0[:, 1], max(p0[:, 1].max(), 1e-3) / N_LAYERS)
@@ -138,12 +144,11 @@ def pattern_csv(cases, path, rec_fields):
     return io.write_csv(path, cols, dict(x="m", z="m", vx="m/s", vz="m/s", displacement="m"))
 
 
-def outline_csv(cases, path):
+def outline_csv(items, path):
     """Bottom outline of each case: bottom code, x, z [m] (NaN rows separate pieces)."""
-    from silolib.geometry.box import slot_bottom_profile
     cols = dict(bottom=[], x=[], z=[])
-    for c in cases:
-        p = c["_geometry"]
+    for c, a in items:
+        p = a["geometry"]
         lines, _, _ = slot_bottom_profile(p["width"], p["outlet_width"], p["angle"], p["n_outlets"])
         lines = [[(0.0, p["height"])] + lines[0]] + lines[1:-1] + [lines[-1] + [(p["width"], p["height"])]]
         for line in lines:
@@ -184,14 +189,14 @@ def pattern_png(csv_path, png_path, dead_threshold_m, outline_path=None, titles=
     axes[0].set_ylabel("z [m]")
     axes[0].legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
-def timeline_csv(case, path):
+def timeline_csv(item, path):
     """Double bottom: t [s] and flowing_0/1 (1 if a grain left that outlet within the
     arch window)."""
-    s = case["_series"]
+    case, a = item
+    s = a["series"]
     t, flowing = an.flowing_timeline(s["ex_t"], s["outlet"], 2, 0.0, s["t_end"],
                                      case["arch_window_s"], TIMELINE_DT_S)
     return io.write_csv(path, dict(t=t, flowing_left=flowing[:, 0], flowing_right=flowing[:, 1]), dict(t="s"))
@@ -208,23 +213,22 @@ def timeline_png(csv_path, png_path):
     ax.set_xlabel("time since opening [s]")
     ax.set_title("double-opening bottom: outlets flowing")
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
 #: arch panels drawn at most
 MAX_ARCH_PANELS = 4
 
 
-def arches_csv(cases, path):
+def arches_csv(items, path):
     """Grains near a stopped outlet at its arch snapshot: one row per grain, with the
     panel (event) index, bottom, outlet, time since opening [s], x, z, r [m] and
     in_arch (1 for the arch found by analysis.silo_bottoms_2d.arch_grains)."""
     cols = {k: [] for k in ("panel", "outlet", "t", "x", "z", "r", "in_arch", "bottom_code", "outlet_width",
                             "wall_angle")}
     k = 0
-    for cs in cases:
-        for v in cs["_fields"].get("arches", []):
+    for cs, a in items:
+        for v in a["arches"]:
             if k >= MAX_ARCH_PANELS:
                 break
             flag = np.zeros(len(v["x"]))
@@ -238,8 +242,8 @@ def arches_csv(cases, path):
             cols["r"] += list(v["r"])
             cols["in_arch"] += list(flag)
             cols["bottom_code"] += [an.BOTTOM_ORDER.index(cs["bottom"])] * n
-            cols["outlet_width"] += [cs["_geometry"]["outlet_width"]] * n
-            cols["wall_angle"] += [cs["_geometry"]["angle"]] * n
+            cols["outlet_width"] += [a["geometry"]["outlet_width"]] * n
+            cols["wall_angle"] += [a["geometry"]["angle"]] * n
             k += 1
     if k == 0:
         return None
@@ -269,18 +273,17 @@ def arches_png(csv_path, png_path):
         ax.set_xlabel("x − outlet centre [mm]")
     axes[0][0].set_ylabel("z [mm]")
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
-def arch_study_csv(cases, rows, path):
+def arch_study_csv(items, path):
     """Per run (column block k): t [s since opening] and flowing_k_left/right (0/1: a grain
     left that outlet within the last STUDY_FLOWING_WINDOW_S)."""
-    t_max = max(c["_series"]["t_end"] for c in cases)
+    t_max = max(a["series"]["t_end"] for _, a in items)
     t = np.arange(0.0, t_max + TIMELINE_DT_S, TIMELINE_DT_S)
     cols = dict(t=t)
-    for k, c in enumerate(cases):
-        s = c["_series"]
+    for k, (c, a) in enumerate(items):
+        s = a["series"]
         tt, fl = an.flowing_timeline(s["ex_t"], s["outlet"], 2, 0.0, s["t_end"], STUDY_FLOWING_WINDOW_S,
                                      TIMELINE_DT_S)
         for j, side in enumerate(("left", "right")):
@@ -309,52 +312,52 @@ def arch_study_png(csv_path, png_path, labels):
                  "| = end of run", fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    save_png(fig, png_path)
-    plt.close(fig)
+    return save_png(fig, png_path)
 
 
-def draw_arch_study(cases, rows, fig_dir, out_root) -> list:
-    """The arching study's timeline and arch snapshots; returns paths relative to out_root."""
-    rel = lambda p: os.path.relpath(p, out_root)  # noqa: E731
-    labels = [f"D = {1e3 * r['outlet_width_m']:.0f} mm, seed {r['seed']}: {r['discharge_end']}" for r in rows]
-    c = arch_study_csv(cases, rows, os.path.join(fig_dir, "arch_study.csv"))
-    arch_study_png(c, os.path.join(fig_dir, "arch_study.png"), labels)
-    out = [rel(c), rel(os.path.join(fig_dir, "arch_study.png"))]
-    c = arches_csv(cases, os.path.join(fig_dir, "arch_study_arches.csv"))
+def draw_study(name, fig_dir, runs, data) -> list:
+    """The arching study's figures (``name`` "arches"): which outlet is flowing, per run
+    (``arch_study.{csv,png}``), and its first arches (``arch_study_arches.{csv,png}``);
+    ``data`` is the study's summary (:func:`analysis.silo_bottoms_2d.build_arches`).
+    Returns the paths written."""
+    if name != "arches":
+        raise ValueError(f"name: silo_bottoms_2d has no study {name!r} to draw (it has 'arches')")
+    rows = data["runs"]
+    items = _items(runs, rows)
+    if not items:
+        return []
+    labels = [f"D = {1e3 * r['outlet_width_m']:.0f} mm, seed {r['seed']}: {r['discharge_end']}"
+              for r, _ in items]
+    out = []
+    c = arch_study_csv(items, os.path.join(fig_dir, "arch_study.csv"))
+    out += [c, arch_study_png(c, os.path.join(fig_dir, "arch_study.png"), labels)]
+    c = arches_csv([({"bottom": "double", **r}, a) for r, a in items], os.path.join(fig_dir, "arch_study_arches.csv"))
     if c is not None:
-        arches_png(c, os.path.join(fig_dir, "arch_study_arches.png"))
-        out += [rel(c), rel(os.path.join(fig_dir, "arch_study_arches.png"))]
+        out += [c, arches_png(c, os.path.join(fig_dir, "arch_study_arches.png"))]
     return out
 
 
-def draw_all(cases, fig_dir, out_root) -> list:
-    """All figures for the chosen cases; returns PNG/CSV paths relative to ``out_root``."""
+def draw(fig_dir, runs, cases, summary) -> list:
+    """Every figure of the base case of each bottom (``summary.numbers["cases"]``);
+    returns the paths written (CSV before the PNG drawn from it)."""
+    items = _items(runs, summary.numbers["cases"])
+    if not items:
+        return []
     out = []
-    rel = lambda p: os.path.relpath(p, out_root)  # noqa: E731
-    c = discharge_csv(cases, os.path.join(fig_dir, "discharge.csv"))
-    discharge_png(c, os.path.join(fig_dir, "discharge.png"))
-    out += [rel(c), rel(os.path.join(fig_dir, "discharge.png"))]
-    c = pressure_csv(cases, os.path.join(fig_dir, "segment_pressure.csv"))
-    pressure_png(c, os.path.join(fig_dir, "segment_pressure.png"))
-    mean_pressure_png(c, os.path.join(fig_dir, "mean_bottom_pressure.png"))
-    out += [rel(c), rel(os.path.join(fig_dir, "segment_pressure.png")),
-            rel(os.path.join(fig_dir, "mean_bottom_pressure.png"))]
-    # flow pattern needs the snapshot fields
-    fields = {}
-    for cs in cases:
-        fields[cs["state_id"]] = cs["_fields"]
-    c = pattern_csv(cases, os.path.join(fig_dir, "flow_pattern.csv"), fields)
-    co = outline_csv(cases, os.path.join(fig_dir, "flow_pattern_outline.csv"))
-    pattern_png(c, os.path.join(fig_dir, "flow_pattern.png"), cases[0]["dead_zone_threshold_m"], co,
-                {cs["bottom"]: cs["pattern_snapshot_time_s"] for cs in cases})
-    out += [rel(c), rel(co), rel(os.path.join(fig_dir, "flow_pattern.png"))]
-    dbl = [cs for cs in cases if cs["bottom"] == "double"]
+    c = discharge_csv(items, os.path.join(fig_dir, "discharge.csv"))
+    out += [c, discharge_png(c, os.path.join(fig_dir, "discharge.png"))]
+    c = pressure_csv(items, os.path.join(fig_dir, "segment_pressure.csv"))
+    out += [c, pressure_png(c, os.path.join(fig_dir, "segment_pressure.png")),
+            mean_pressure_png(c, os.path.join(fig_dir, "mean_bottom_pressure.png"))]
+    c = pattern_csv(items, os.path.join(fig_dir, "flow_pattern.csv"))
+    co = outline_csv(items, os.path.join(fig_dir, "flow_pattern_outline.csv"))
+    out += [c, co, pattern_png(c, os.path.join(fig_dir, "flow_pattern.png"), items[0][0]["dead_zone_threshold_m"], co,
+                               {cs["bottom"]: cs["pattern_snapshot_time_s"] for cs, _ in items})]
+    dbl = [it for it in items if it[0]["bottom"] == "double"]
     if dbl:
         c = timeline_csv(dbl[0], os.path.join(fig_dir, "double_outlet_timeline.csv"))
-        timeline_png(c, os.path.join(fig_dir, "double_outlet_timeline.png"))
-        out += [rel(c), rel(os.path.join(fig_dir, "double_outlet_timeline.png"))]
-    c = arches_csv(cases, os.path.join(fig_dir, "arches.csv"))
+        out += [c, timeline_png(c, os.path.join(fig_dir, "double_outlet_timeline.png"))]
+    c = arches_csv(items, os.path.join(fig_dir, "arches.csv"))
     if c is not None:
-        arches_png(c, os.path.join(fig_dir, "arches.png"))
-        out += [rel(c), rel(os.path.join(fig_dir, "arches.png"))]
+        out += [c, arches_png(c, os.path.join(fig_dir, "arches.png"))]
     return out
