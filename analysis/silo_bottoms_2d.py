@@ -39,30 +39,39 @@ SEED_TIMESTEP_S = 5.2711e-6
 
 # ---- resolutions of the comparisons (a difference inside one is "equal") ------------------------
 
-#: relative resolution of a flow-rate comparison: the time-step study's production against
-#: seed step differences were -1.0 % and -0.1 % (quick, 2500 discs) and up to -4.3 % (first
-#: round, double), the quick rerun of a new packing moved them by -1.9 to -3.2 %: realisation
-#: noise of a few per cent (docs/silo_bottoms_2d.md, "Time step" and "Current results")
+# Each is the largest change of that quantity measured between two runs of the same
+# physics that differ only in their packing (a new time step or a new lattice rounding
+# makes a new realisation): docs/silo_bottoms_2d.md, "Realisation noise", where every
+# pair is listed.
+
+#: relative resolution of a flow-rate comparison: largest measured change 4.3 % (double,
+#: seed step against 0.25 of the critical step, 1500 discs)
 FLOW_RATE_RESOLUTION_REL = 0.05
-#: relative resolution of a bottom-mean pressure comparison: the time-step study's run-to-run
-#: differences of the bottom-mean pressures were 0.3-6.8 % (docs/silo_bottoms_2d.md, "Time step")
+#: relative resolution of the bottom-mean pressure at rest: largest measured change 10.5 %
+#: (hopper, 0.4 against 0.25 of the critical step, quick level)
+STATIC_PRESSURE_RESOLUTION_REL = 0.11
+#: relative resolution of the bottom-mean pressure in the discharge window: largest measured
+#: change 2.4 % (double, seed step against 0.25, quick level); 7 % keeps a margin of about 3x
+#: over it, as only ten pairs were measured
 PRESSURE_RESOLUTION_REL = 0.07
-#: a single segment (the largest one, or the one or two at an outlet) is noisier: the largest
-#: segment mean changed by up to 12 % between the two steps (same study)
-MAX_SEGMENT_RESOLUTION_REL = 0.15
-#: absolute resolution of a dead-zone fraction: the quick rerun of a new packing moved the
-#: flat bottom's fraction from 0.073 to 0.066 (docs/silo_bottoms_2d.md, "Current results")
-DEAD_ZONE_RESOLUTION = 0.01
+#: relative resolution of a single segment's mean (the largest one, or the one or two at an
+#: outlet): largest measured change 23 % (flat largest segment, 1487 Pa at the seed step
+#: against 1830 Pa at 0.25 of the critical step, speed-against-error sweep)
+MAX_SEGMENT_RESOLUTION_REL = 0.25
+#: absolute resolution of a dead-zone fraction: largest measured change 0.012 (flat, 0.085 at
+#: 0.4 against 0.073 at 0.25 of the critical step, speed-against-error sweep)
+DEAD_ZONE_RESOLUTION = 0.02
 
 
 def _ordering_criterion(quantity: str, resolution_rel: float, why: str) -> str:
     return (f"{quantity}: the named bottom is the extreme of the three by a relative margin > "
             f"{100 * resolution_rel:.0f} % over the next one (a difference inside {100 * resolution_rel:.0f} % "
-            f"is 'equal'; {why})")
+            f"is 'equal'; {why}, docs/silo_bottoms_2d.md 'Realisation noise')")
 
 
-_PRESSURE_WHY = "run-to-run spread of the bottom-mean pressures 0.3-6.8 %, docs/silo_bottoms_2d.md 'Time step'"
-_SEGMENT_WHY = "the largest segment mean moved by up to 12 % between two time steps, same study"
+_STATIC_WHY = "largest change between two packings 10.5 %"
+_PRESSURE_WHY = "largest change between two packings 2.4 %, about 3x kept as margin"
+_SEGMENT_WHY = "largest change of a single segment's mean between two packings 23 %"
 
 #: seed 002's claims the report compares with (source: figure, section of the seed)
 PAPER = {
@@ -70,16 +79,27 @@ PAPER = {
         text="the flow rate of particles in a flat-bottomed silo is the highest",
         source="seed 002, Sec. 3 (paragraph on Figs. 6-9)",
         criterion=_ordering_criterion("mean flow rate", FLOW_RATE_RESOLUTION_REL,
-                                      "realisation noise of the flow rate up to 4.3 %, docs/silo_bottoms_2d.md "
-                                      "'Time step'")),
+                                      "largest change between two packings 4.3 %")),
+    "static_pressure_flat_highest": paper.PaperClaim(
+        text="the maxima of the average normal wall pressure occurs in the flat-bottomed silo (at the opening, "
+             "t = 0 of Fig. 9)",
+        source="seed 002, Sec. 3 and Fig. 9; Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure at rest", STATIC_PRESSURE_RESOLUTION_REL, _STATIC_WHY)),
+    "static_pressure_double_lowest": paper.PaperClaim(
+        text="the minima [of the average normal wall pressure] appears in the silo with double-opening bottom "
+             "(at the opening, t = 0 of Fig. 9)",
+        source="seed 002, Sec. 3 and Fig. 9; Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure at rest", STATIC_PRESSURE_RESOLUTION_REL, _STATIC_WHY)),
     "mean_pressure_flat_highest": paper.PaperClaim(
         text="the maxima of the average normal wall pressure occurs in the flat-bottomed silo",
-        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s); Sec. 4",
-        criterion=_ordering_criterion("mean bottom pressure", PRESSURE_RESOLUTION_REL, _PRESSURE_WHY)),
+        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s of discharge); Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure, discharge window", PRESSURE_RESOLUTION_REL,
+                                      _PRESSURE_WHY)),
     "mean_pressure_double_lowest": paper.PaperClaim(
         text="the minima [of the average normal wall pressure] appears in the silo with double-opening bottom",
-        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s); Sec. 4",
-        criterion=_ordering_criterion("mean bottom pressure", PRESSURE_RESOLUTION_REL, _PRESSURE_WHY)),
+        source="seed 002, Sec. 3 and Fig. 9 (average along the bottom, first 70 s of discharge); Sec. 4",
+        criterion=_ordering_criterion("mean bottom pressure, discharge window", PRESSURE_RESOLUTION_REL,
+                                      _PRESSURE_WHY)),
     "max_pressure_flat_highest": paper.PaperClaim(
         text="high pressure appear[s] in the flat-bottomed silo",
         source="seed 002, Abstract",
@@ -93,7 +113,7 @@ PAPER = {
         source="seed 002, Sec. 3, Figs. 3-5",
         criterion=(f"mean pressure of the segments touching an outlet / mean of all segments, discharge window, "
                    f"> 1 + {100 * MAX_SEGMENT_RESOLUTION_REL:.0f} % for every bottom (one or two segments are "
-                   f"as noisy as the largest one: {_SEGMENT_WHY})")),
+                   f"as noisy as the largest one: {_SEGMENT_WHY}, docs/silo_bottoms_2d.md 'Realisation noise')")),
     "arch_alternation": paper.PaperClaim(
         text="arching switches between the left and the right outlets (right outlet arched 4.7-13 s, "
              "left from 18 s, right again at 100 s)",
@@ -109,8 +129,8 @@ PAPER = {
         text="dead zones gradually form around [the flat-bottomed silo's] corners",
         source="seed 002, Sec. 3 (paragraph on Figs. 6-9) and Fig. 6; Abstract",
         criterion=(f"the flat bottom has the largest dead-zone fraction (grains that moved less than one large "
-                   f"diameter), by more than {DEAD_ZONE_RESOLUTION:g} (a new packing moved the flat's fraction "
-                   f"by 0.007, docs/silo_bottoms_2d.md 'Current results')")),
+                   f"diameter), by more than {DEAD_ZONE_RESOLUTION:g} (largest change of the flat's fraction "
+                   f"between two packings 0.012, docs/silo_bottoms_2d.md 'Realisation noise')")),
 }
 
 HEADLINES = (
@@ -618,13 +638,14 @@ def report_rows(by_bottom: dict) -> list:
                           note=f"{got} fastest by {100 * margin:.1f} % over the next (formal s.e. of the slopes "
                                f"<= {max(c[b]['mean_flow_rate_se_kg_per_s'] for b in BOTTOM_ORDER):.2g} kg/s)"))
     w = c["flat"]["pressure_window_s"]
-    mean_claims = ("mean_pressure_flat_highest", "mean_pressure_double_lowest")
     rows += _ordering_rows("mean bottom pressure at rest (before opening)",
                            {b: c[b]["mean_bottom_pressure_static_Pa"] for b in BOTTOM_ORDER},
-                           PRESSURE_RESOLUTION_REL, "Pa", mean_claims, "pressure_static")
+                           STATIC_PRESSURE_RESOLUTION_REL, "Pa",
+                           ("static_pressure_flat_highest", "static_pressure_double_lowest"), "pressure_static")
     rows += _ordering_rows(f"mean bottom pressure, first {w:.3g} s of discharge",
                            {b: c[b]["mean_bottom_pressure_discharge_Pa"] for b in BOTTOM_ORDER},
-                           PRESSURE_RESOLUTION_REL, "Pa", mean_claims, "pressure_discharge")
+                           PRESSURE_RESOLUTION_REL, "Pa", ("mean_pressure_flat_highest", "mean_pressure_double_lowest"),
+                           "pressure_discharge")
     rows += _ordering_rows(f"max segment pressure, first {w:.3g} s of discharge",
                            {b: c[b]["max_bottom_pressure_Pa"] for b in BOTTOM_ORDER},
                            MAX_SEGMENT_RESOLUTION_REL, "Pa", ("max_pressure_flat_highest", "max_pressure_double_lowest"),
@@ -657,9 +678,9 @@ def report_rows(by_bottom: dict) -> list:
     rows.append(paper.row("time step [s]", None, c["flat"]["timestep_s"], headline="timestep",
                           ours_text=f"{c['flat']['timestep_s']:.4g} s ({c['flat']['timestep_fraction']:.3g} x "
                                     "sqrt(m_min/kn_wall))",
-                          note=f"a setting: the seed runs at {SEED_TIMESTEP_S:g} s (Table 1); the time-step study "
-                               "(docs/silo_bottoms_2d.md) finds flow rates within 1 % and bottom-mean pressures "
-                               "within 7 % at the seed's step"))
+                          note=f"a setting: the seed runs at {SEED_TIMESTEP_S:g} s (Table 1); at the seed's step "
+                               "the flow rates changed by <= 4.3 % and the bottom-mean pressures by <= 6.8 %, of the "
+                               "size of the realisation noise (docs/silo_bottoms_2d.md 'Time step')"))
     return rows
 
 

@@ -341,7 +341,8 @@ def test_module_implements_the_interface():
     for name, entry in A.PAPER.items():
         assert entry.source.startswith("seed 002, "), name
     # every ordering claim states its resolution in its criterion
-    for name in ("flat_fastest", "mean_pressure_flat_highest", "mean_pressure_double_lowest",
+    for name in ("flat_fastest", "static_pressure_flat_highest", "static_pressure_double_lowest",
+                 "mean_pressure_flat_highest", "mean_pressure_double_lowest",
                  "max_pressure_flat_highest", "max_pressure_double_lowest"):
         assert "is 'equal'" in A.PAPER[name].criterion and "%" in A.PAPER[name].criterion, name
     # the headlines the speed-against-error sweep compares (docs/speed_error/silo_bottoms_2d.json)
@@ -360,6 +361,8 @@ def test_extreme_and_resolution():
     assert A.is_extreme(v, "flat", "highest", 0.07) and A.is_extreme(v, "double", "lowest", 0.07)
     # 11 % apart: "equal" at a 15 % resolution
     assert not A.is_extreme(v, "flat", "highest", 0.15)
+    assert (A.FLOW_RATE_RESOLUTION_REL, A.STATIC_PRESSURE_RESOLUTION_REL, A.PRESSURE_RESOLUTION_REL,
+            A.MAX_SEGMENT_RESOLUTION_REL, A.DEAD_ZONE_RESOLUTION) == (0.05, 0.11, 0.07, 0.25, 0.02)
     # inside the resolution: equal, so the claim does not hold
     close = {"flat": 100.0, "hopper": 99.0, "double": 80.0}
     assert not A.is_extreme(close, "flat", "highest", 0.07)
@@ -385,11 +388,11 @@ def _case(bottom, **kw):
 def _seed_like_cases():
     """The seed's orderings, each by a margin beyond its resolution."""
     return [_case("flat", mean_flow_rate_kg_per_s=0.30, mean_bottom_pressure_static_Pa=1400.0,
-                  mean_bottom_pressure_discharge_Pa=1400.0, max_bottom_pressure_Pa=2000.0, dead_zone_fraction=0.07),
+                  mean_bottom_pressure_discharge_Pa=1400.0, max_bottom_pressure_Pa=2200.0, dead_zone_fraction=0.07),
             _case("hopper", mean_flow_rate_kg_per_s=0.25, mean_bottom_pressure_static_Pa=1200.0,
                   mean_bottom_pressure_discharge_Pa=1200.0, max_bottom_pressure_Pa=1600.0),
             _case("double", mean_flow_rate_kg_per_s=0.15, mean_bottom_pressure_static_Pa=1000.0,
-                  mean_bottom_pressure_discharge_Pa=1000.0, max_bottom_pressure_Pa=1300.0)]
+                  mean_bottom_pressure_discharge_Pa=1000.0, max_bottom_pressure_Pa=1100.0)]
 
 
 def _verdicts(rows):
@@ -419,13 +422,17 @@ def test_summarize_picks_the_production_step_and_judges_the_seed_claims():
 def test_summarize_verdicts_follow_the_resolution():
     cases = _seed_like_cases()
     cases[0].update(mean_flow_rate_kg_per_s=0.26)             # 4 % above the hopper: "equal" at 5 %
-    cases[0].update(mean_bottom_pressure_static_Pa=1250.0)    # 4 % above the hopper: "equal" at 7 %
-    cases[2].update(outlet_segment_pressure_ratio=1.1)        # inside 15 % of 1
-    cases[1].update(dead_zone_fraction=0.065)                 # 0.005 below the flat's: inside 0.01
+    cases[0].update(mean_bottom_pressure_static_Pa=1300.0)    # 8.3 % above the hopper: "equal" at 11 %
+    cases[0].update(mean_bottom_pressure_discharge_Pa=1300.0)  # the same 8.3 % is beyond 7 % in the discharge window
+    cases[0].update(max_bottom_pressure_Pa=1900.0)            # 19 % above the hopper: "equal" at 25 %
+    cases[2].update(outlet_segment_pressure_ratio=1.2)        # inside 25 % of 1
+    cases[1].update(dead_zone_fraction=0.055)                 # 0.015 below the flat's: inside 0.02
     v = _verdicts(A.summarize(cases).report)
-    for key in ("flow_rate_highest", "pressure_static_highest", "outlet_segment_pressure", "dead_zone_flat"):
+    for key in ("flow_rate_highest", "pressure_static_highest", "max_segment_pressure_highest",
+                "outlet_segment_pressure", "dead_zone_flat"):
         assert v[key] == paper.NOT_REPRODUCED, key
-    assert v["pressure_static_lowest"] == paper.REPRODUCED
+    for key in ("pressure_static_lowest", "pressure_discharge_highest", "max_segment_pressure_lowest"):
+        assert v[key] == paper.REPRODUCED, key
 
 
 def test_arch_alternation_is_judged_once_the_run_can_show_it():
