@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from analysis import io, paper, pipeline, scenario
+from analysis import io, paper, pipeline, scenario, speed_error
 from analysis import silo_bottoms_2d as A
 from analysis.figures import silo_bottoms_2d as F
 from silolib import materials
@@ -350,6 +350,10 @@ def test_module_implements_the_interface():
         stored = json.load(f)
     assert [[h.key, h.label, h.unit] for h in A.HEADLINES] == stored["headlines"]
     assert {h.key: h.why_not_in_max for h in A.HEADLINES if not h.in_max} == stored["not_in_max"]
+    # the conclusions of the speed-against-error studies reach the report as data, each with its source
+    findings = speed_error.check_findings(stored, "docs/speed_error/silo_bottoms_2d.json")
+    assert len(findings) >= 3 and all(f["source"].startswith(("docs/silo_bottoms_2d.md", "benchmarks/"))
+                                      for f in findings)
     assert set(A.STUDIES) == {"arches"}
     assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", "silo_bottoms_2d.arches.table"))
 
