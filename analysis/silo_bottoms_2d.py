@@ -119,8 +119,8 @@ PAPER = {
              "left from 18 s, right again at 100 s)",
         source="seed 002, Sec. 3, Fig. 8",
         criterion="at least one alternation in a double-bottom discharge with the seed's outlets: an arch "
-                  "(no exit for the arch window with >= 3 grains over the outlet) over one outlet after the "
-                  "previous arch, over the other, broke"),
+                  f"(no exit for the arch window with >= {ARCH_MIN_GRAINS} grains over the outlet) over one outlet "
+                  "after the previous arch, over the other, broke"),
     "first_arch_s": paper.PaperRange(
         4.7, 13.0, "s", "seed 002, Sec. 3, Fig. 8",
         reason="the first arch (right outlet) formed at 4.7 s and broke at 13 s; a discharge that ends before "
