@@ -15,14 +15,14 @@ BOX = STUDIES["box_size"]
 def test_load_prefers_this_results_folder(tmp_path):
     d = tmp_path / "silo_bottoms_2d"
     d.mkdir()
-    (d / "arch_study.json").write_text(json.dumps(dict(scenario="silo_bottoms_2d", runs=[], by_outlet_width=[])))
-    s = pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "arch", ARCH)
+    (d / "arches_study.json").write_text(json.dumps(dict(scenario="silo_bottoms_2d", runs=[], by_outlet_width=[])))
+    s = pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "arches", ARCH)
     assert s["source"] == "this results folder" and s["runs"] == []
 
 
 def test_load_falls_back_to_the_stored_copy(tmp_path):
-    s = pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "arch", ARCH)
-    assert s is not None and s["source"].startswith("docs/studies/silo_bottoms_2d_arch.json (measured ")
+    s = pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "arches", ARCH)
+    assert s is not None and s["source"].startswith("docs/studies/silo_bottoms_2d_arches.json (measured ")
     assert len(s["runs"]) == 9
     assert pipeline.load_study(str(tmp_path), "silo_bottoms_2d", "no_such_study", ARCH) is None
 
