@@ -56,24 +56,6 @@ def test_incomplete_or_foreign_study_is_refused(tmp_path):
         pipeline.store_study(str(tmp_path), "vibrating_silo", "no_such_study", "today", "abc")
 
 
-def test_stored_box_size_study_predates_the_quick_time_step_change():
-    """The stored study's runs are the table's rows at the quick level's former time-step
-    fraction 0.25 (the level now uses 0.4, docs/vibrating_silo.md): rebuilding the study
-    from the table as it stands runs other state_ids.  This pins that fact, so the day the
-    study is rerun (or the table pins 0.25) this test must be updated with it."""
-    from silolib.params import params_for_level
-    from silolib.tables import RUN_COLUMNS, read_table, study_table
-    ids = pipeline.study_state_ids("vibrating_silo", "box_size")
-    assert len(ids) == 4 and len(set(ids)) == 4
-    _, rows, _ = read_table(study_table("vibrating_silo", "box_size"))
-    at_025 = [params_for_level("vibrating_silo", "quick",
-                               dict({k: v for k, v in r.items() if not k.startswith("!") and k not in RUN_COLUMNS},
-                                    timestep_fraction="0.25")).state_id for r in rows]
-    stored = pipeline.load_study("/nonexistent", "vibrating_silo", "box_size", BOX)
-    assert {r["state_id"] for r in stored["runs"]} == set(at_025)
-    assert not set(at_025) & set(ids)
-
-
 def test_box_size_table_rows_are_the_stored_studys_runs():
     """The study's table reproduces the stored study: the same state_ids (time step 0.25)."""
     s = pipeline.load_study("/nonexistent", "vibrating_silo", "box_size", BOX)
