@@ -87,14 +87,15 @@ def test_summarise_refuses_missing_reference_and_mismatched_scenario():
         speed_error.summarise("pea_silo", _rows(ref_run=False))
     with pytest.raises(ValueError, match="scenario 'vibrating_silo'"):
         speed_error.summarise("pea_silo", _rows(scenario_of_runs="vibrating_silo"))
-    with pytest.raises(ValueError, match="no headline list"):
+    with pytest.raises(ValueError, match="has no analysis module"):
         speed_error.summarise("pea_sillo", _rows())
 
 
 # ---- sweep tables ----------------------------------------------------------------------------
 def test_every_scenario_has_a_sweep_table():
+    from silolib.params import scenarios
     names = {os.path.basename(t).split(".")[0] for t in SWEEPS}
-    assert names == set(speed_error.HEADLINES)
+    assert names == set(scenarios())
 
 
 @pytest.mark.parametrize("table", SWEEPS, ids=os.path.basename)
@@ -150,16 +151,17 @@ def test_sweep_role_is_a_run_column_and_misspelt_columns_still_refused(tmp_path)
     params, _ = table_row(t, 2)
     with pytest.raises(ValueError, match="sweep_rol"):
         params_for_level("pea_silo", "smoke", params)   # the runner and the driver refuse it
+    import silolib.tables
     from yade_scripts import driver
     t = tmp_path / "pea_silo.sweep.table"
     t.write_text("seeed sweep_role description level\n1 reference a smoke\n")
-    orig = driver.TABLES
-    driver.TABLES = str(tmp_path)
+    orig = silolib.tables.TABLES_DIR
+    silolib.tables.TABLES_DIR = str(tmp_path)
     try:
         with pytest.raises(ValueError, match="seeed"):
             driver.plan_sweep_jobs(["pea_silo"], str(tmp_path / "out"), False)
     finally:
-        driver.TABLES = orig
+        silolib.tables.TABLES_DIR = orig
 
 
 # ---- files: collect, refusals, json, figure, report --------------------------------------------
@@ -182,7 +184,7 @@ def _write_sweep_runs(tmp_path, fake_headlines, monkeypatch, cpus=(40.0, 5.0)):
     sweep_root = tmp_path / "out" / "sweep"
     for tf, cpu in zip((0.1, 0.4), cpus):
         p = params_for_level("pea_silo", "smoke", {"timestep_fraction": tf, "seed": 1})
-        io.write_run(speed_error.sweep_run_path(str(sweep_root), "pea_silo", p.state_id),
+        io.write_run(io.run_path(str(sweep_root), "pea_silo", p.state_id),
                      _pea_record(p, "smoke", cpu=cpu))
     monkeypatch.setattr(speed_error, "headlines",
                         lambda scenario, rec: fake_headlines[rec.params["timestep_fraction"]])
@@ -224,7 +226,7 @@ def test_collect_refuses_mismatched_runs_and_skips_incomplete(tmp_path, monkeypa
     fake = {0.1: dict(emptying_time_s=0.4), 0.4: dict(emptying_time_s=0.4)}
     table, out, sweep_root = _write_sweep_runs(tmp_path, fake, monkeypatch)
     p = params_for_level("pea_silo", "smoke", {"timestep_fraction": 0.3, "seed": 1})
-    path = speed_error.sweep_run_path(sweep_root, "pea_silo", p.state_id)
+    path = io.run_path(sweep_root, "pea_silo", p.state_id)
     io.write_run(path, _pea_record(p, "smoke", completed=False))
     rows = speed_error.collect("pea_silo", table, sweep_root)
     assert [r["headlines"] is not None for r in rows] == [True, True, False]   # incomplete = not run
@@ -245,10 +247,10 @@ def test_analyze_refuses_sweep_without_reference_run_and_removes_stale_json(tmp_
     table, out, sweep_root = _write_sweep_runs(tmp_path, fake, monkeypatch)
     assert speed_error.analyze(out, "pea_silo", table, sweep_root) is not None
     ref = params_for_level("pea_silo", "smoke", {"timestep_fraction": 0.1, "seed": 1})
-    os.unlink(speed_error.sweep_run_path(sweep_root, "pea_silo", ref.state_id))
+    os.unlink(io.run_path(sweep_root, "pea_silo", ref.state_id))
     with pytest.raises(ValueError, match="reference row 'ref' has no complete run"):
         speed_error.analyze(out, "pea_silo", table, sweep_root)
-    assert not os.path.exists(speed_error.json_path(out, "pea_silo"))
+    assert not os.path.exists(io.speed_error_path(out, "pea_silo"))
     md, _ = report.build_report(out, ["pea_silo"])
     assert "1 sweep run file(s) are stored" in open(md).read()      # not "no sweep data"
     for f in glob.glob(os.path.join(sweep_root, "pea_silo", "runs", "*.h5")):
@@ -271,19 +273,23 @@ def test_report_refuses_mismatched_speed_error_json(tmp_path):
         report.build_report(str(tmp_path), ["pea_silo"])
 
 
-def test_driver_sweep_option_parsing(tmp_path):
+def test_driver_sweep_option_parsing(tmp_path, capsys):
     from yade_scripts import driver
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as e:
         driver.main(["--sweep", "--level", "quick", "--out", str(tmp_path)])
-    with pytest.raises(SystemExit):
+    assert e.value.code == 2 and "--level: not allowed with argument --sweep" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
         driver.main(["--sweep", "--redraw", "--out", str(tmp_path)])
+    assert e.value.code == 2 and "--sweep: not with --redraw" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())            # nothing written
 
 
 def test_driver_sweep_jobs_apart_from_level_runs_and_reuse_a_level_run(tmp_path, monkeypatch):
     from yade_scripts import driver
     (tmp_path / "tables").mkdir()
     (tmp_path / "tables" / "pea_silo.sweep.table").write_text(SWEEP_TEXT)
-    monkeypatch.setattr(driver, "TABLES", str(tmp_path / "tables"))
+    import silolib.tables
+    monkeypatch.setattr(silolib.tables, "TABLES_DIR", str(tmp_path / "tables"))
     out = tmp_path / "out"
     fast = params_for_level("pea_silo", "smoke", {"timestep_fraction": 0.4, "seed": 1})
     mid = params_for_level("pea_silo", "smoke", {"timestep_fraction": 0.3, "seed": 1})
@@ -300,7 +306,7 @@ def test_driver_sweep_jobs_apart_from_level_runs_and_reuse_a_level_run(tmp_path,
 
 
 def test_headlines_left_out_of_the_max(monkeypatch):
-    monkeypatch.setitem(speed_error.NOT_IN_MAX, "pea_silo", {"alpha": "test"})
+    monkeypatch.setattr(speed_error, "not_in_max", lambda scenario: {"alpha": "test"})
     s = speed_error.summarise("pea_silo", _rows())
     by = {r["description"]: r for r in s["rows"]}
     assert by["quick"]["errors"]["alpha"] == pytest.approx(0.1)           # still computed and shown
