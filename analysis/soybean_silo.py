@@ -1,32 +1,108 @@
-"""soybean_silo analysis: discharge time, wall pressure per height band, overpressure
-coefficient γ, mass flow index (MFI) — pure functions — and :func:`analyze`, which
-reads every completed run of ``out_root/soybean_silo/runs/*.h5`` and writes
-``summary.json`` and the figures.
+"""soybean_silo analysis (seed 001: conical soybean silo, with and without a central
+decompression tube): discharge time, wall pressure per height band, overpressure
+coefficient γ, mass flow index (MFI), outlet state — pure functions — and the scenario
+interface (:mod:`analysis.scenario`): :data:`PAPER`, :data:`HEADLINES`,
+:func:`analyze_run` (one run -> one flat dict), :func:`summarize` (the cases -> the
+summary numbers and report rows) and :func:`curves` (one run -> the series the figures
+draw).
 
-Seed 001 (001_6967025af02fcafe.txt): discharge ≈ 8 s without tube, ≈ 11 s with tube;
-γ = P_nd / P_ns ≈ 1.18 without, ≈ 1.32 with the tube, both maximal at the band H2
-(H_z = 80 mm, the top of the cone); mass flow without tube (MFI > 0.3 between 2 and
-5 s), funnel flow with the tube (MFI < 0.3 throughout).
+What seed 001 (``001_6967025af02fcafe.txt``) states and how ours is compared with it is
+in :data:`PAPER`, each entry with its place in the seed and its tolerance.
 """
 from __future__ import annotations
 
-import glob
 import json
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from analysis import discharge, io
+from analysis import discharge
+from analysis import paper as P
+from analysis.scenario import Headline, Summary
+from analysis.timeseries import moving_average
+from silolib.params import LEVELS
+from silolib.params.soybean_silo import SoybeanSiloParams
 
-SCENARIO = "soybean_silo"
-MFI_THRESHOLD = 0.3          # mass flow above, funnel flow below (seed 001, after eq. 8)
+MFI_THRESHOLD = 0.3          # mass flow above, funnel flow below (seed 001, Sec. 4.1, after eq. 8)
 DISCHARGE_FRACTION = 0.95    # "discharge time" = time at which this fraction of the bed has left
 CLOG_PAUSE_FRACTION = 0.25   # outflow paused longer than this fraction of the recorded discharge: clogged
 INTERMITTENT_PAUSE_FRACTION = 0.1   # ... longer than this: intermittent (arches forming and breaking)
-PAPER = dict(discharge_time_s={False: 8.0, True: 11.0}, gamma={False: 1.18, True: 1.32},
-             regime={False: "mass", True: "funnel"}, gamma_band_height_m=0.08)
+MFI_STARTUP_S = 0.2          # the mean MFI leaves out the first 0.2 s after the opening (start-up)
+CLUMP_MEMBERS = 4            # spheres per clump (seed 001, Sec. 3.2, Fig. 2)
+BEVERLOO_K = 1.5             # Beverloo's empty-annulus constant used to rescale coarse clumps' discharge
+_DEFAULTS = SoybeanSiloParams()   # the parameter set's defaults (s = 1 is the seed's grain size)
+
+# ---------------------------------------------------------------------------------------------
+# the paper's values and claims, and the tolerances under the policy of analysis.paper
+# ---------------------------------------------------------------------------------------------
+#: measured noise that sets our tolerances (docs/soybean_silo.md, speed against error):
+#: largest γ change of a run that changes no physics (the Verlet-distance row of the sweep,
+#: docs/speed_error/soybean_silo.json: -4.1 %; two seeds at s = 2.7 differ by 2.2 %)
+GAMMA_RUN_NOISE = 0.041
+#: T95 difference of two seeds of the same physics at s = 2.7, no tube (sweep rows whole_s2.7
+#: and whole_s2.7_seed2 of docs/speed_error/soybean_silo.json: 19.85 and 18.29 s, -7.8 %)
+DISCHARGE_TIME_SEED_SPREAD = 0.078
+#: every settled bed we measured was flat: -7 to +3 deg (pour and lattice, docs/soybean_silo.md)
+HEAP_MIN_DEG = 10.0
+
+PAPER = {
+    "discharge_time_no_tube_s": P.PaperValue(
+        8.0, "s", "seed 001, Sec. 3.3: last frame of the discharge, Figs. 3-4 (t = 0, 2, 4, 6, 8 s); "
+        "outflow mass, Fig. 7 (not tabulated)",
+        tolerance=2.0, reason="the seed states no discharge time: it is read from the frame times of "
+        "Figs. 3-4, 2 s apart, so it is known to one frame interval"),
+    "discharge_time_tube_s": P.PaperValue(
+        11.0, "s", "seed 001, Sec. 3.3: last frame of the discharge, Figs. 5-6 (t = 0, 2, 3.5, 5, 7, 11 s); "
+        "outflow mass, Fig. 8 (not tabulated)",
+        tolerance=4.0, reason="the seed states no discharge time: it is read from the frame times of "
+        "Figs. 5-6, whose last two frames are 4 s apart",
+        wide_reason="the seed's frames jump from 7 s to 11 s, so its emptying time is not known better "
+        "than that interval (±36 %)"),
+    "gamma_no_tube": P.PaperValue(
+        1.18, "1", "seed 001, Sec. 4.2, eq. 9, Fig. 18 ('about 1.18')",
+        tolerance_rel=2 * GAMMA_RUN_NOISE, reason="the seed gives no uncertainty; 2x the largest γ change "
+        "of a run that changes no physics (4.1 %, Verlet-distance row, docs/speed_error/soybean_silo.json)"),
+    "gamma_tube": P.PaperValue(
+        1.32, "1", "seed 001, Sec. 4.2, eq. 9, Fig. 19 ('about 1.32')",
+        tolerance_rel=2 * GAMMA_RUN_NOISE, reason="the seed gives no uncertainty; 2x the largest γ change "
+        "of a run that changes no physics (4.1 %, Verlet-distance row, docs/speed_error/soybean_silo.json)"),
+    "max_static_band_height_m": P.PaperValue(
+        0.08, "m", "seed 001, Sec. 4.2, Figs. 18-20: the largest static pressure in band H2, "
+        "H_z = 80 mm (the top of the cone), with and without the tube",
+        tolerance=0.02, reason="the seed names a band by its centre; half the width of band H2 "
+        "(60-100 mm, pressure_band_edges_mm after Fig. 17): only that band's centre lies within"),
+    "regime_no_tube": P.PaperClaim(
+        "mass flow without the tube (MFI > 0.3 from 2 to 5 s)", "seed 001, Sec. 4.1, eq. 8, Fig. 14",
+        criterion=f"mean MFI over t > {MFI_STARTUP_S:g} s after the opening above {MFI_THRESHOLD:g} "
+        "(the seed's threshold)"),
+    "regime_tube": P.PaperClaim(
+        "funnel flow with the tube (MFI < 0.3 throughout)", "seed 001, Sec. 4.1, eq. 8, Fig. 16",
+        criterion=f"mean MFI over t > {MFI_STARTUP_S:g} s after the opening below {MFI_THRESHOLD:g} "
+        "(the seed's threshold)"),
+    "outlet_flows": P.PaperClaim(
+        "the outlet flows until the silo is empty", "seed 001, Sec. 3.3, Figs. 7-8 (outflow mass)",
+        criterion=f"no pause in the outflow longer than {100 * INTERMITTENT_PAUSE_FRACTION:g} % of the "
+        "recorded discharge, counted from the first exit (outlet_state 'flowing')"),
+    "heap_of_repose": P.PaperClaim(
+        "the filled bed forms a heap at its angle of repose (angle not given)", "seed 001, Sec. 3.3, Fig. 5",
+        criterion=f"settled heap angle >= {HEAP_MIN_DEG:g} deg (above the -7 to +3 deg of every flat bed "
+        "we measured, docs/soybean_silo.md)"),
+    "tube_slows_discharge": P.PaperClaim(
+        "the discharge is slower with the tube (8 s against 11 s)",
+        "seed 001, Sec. 4.2 (text on Fig. 24: lower flow rate with the tube); Figs. 3-6",
+        criterion=f"T95(tube) / T95(no tube) > {1 + 2 * DISCHARGE_TIME_SEED_SPREAD:.3g}: 1 + 2x the T95 "
+        "difference of two seeds of the same physics (7.8 %, s = 2.7, docs/speed_error/soybean_silo.json)"),
+}
+
+#: the per-run headline numbers (the speed-against-error sweep compares them)
+HEADLINES = (
+    Headline("discharge_time_s", "discharge time (extrapolated)", "s"),
+    Headline("flow_rate_kg_per_s", "mass flow rate", "kg/s"),
+    Headline("overpressure_coefficient", "overpressure coefficient gamma", "1"),
+    Headline("mfi_mean", "mass flow index", "1"),
+    Headline("max_static_wall_pressure_Pa", "largest static wall pressure", "Pa"),
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -41,19 +117,6 @@ def _finite_2d(name, a):
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: contains NaN or inf")
     return a
-
-
-def moving_average(t, y, window_s: float):
-    """Centred running mean of ``y`` (n, k) over ``window_s`` [s] of the (uniform or
-    not) time axis ``t`` [s]; returns an array of the shape of ``y``."""
-    t = np.asarray(t, float)
-    y = _finite_2d("y", y)
-    if window_s <= 0:
-        return y.copy()
-    c = np.vstack([np.zeros((1, y.shape[1])), np.cumsum(y, axis=0)])
-    lo = np.searchsorted(t, t - 0.5 * window_s, side="left")
-    hi = np.searchsorted(t, t + 0.5 * window_s, side="right")
-    return (c[hi] - c[lo]) / (hi - lo)[:, None]
 
 
 def static_pressure(t, pressure, t_start: float, t_end: float) -> np.ndarray:
@@ -73,7 +136,7 @@ def dynamic_max_pressure(t, pressure, t_open: float, t_end: float | None = None,
     band pressure smoothed by a ``smooth_s`` [s] running mean (DEM band forces are
     spiky; the seed's curves are sampled every ~0.05 s)."""
     t = np.asarray(t, float)
-    P = moving_average(t, pressure, smooth_s)
+    P = moving_average(t, _finite_2d("pressure", pressure), smooth_s)
     sel = t >= t_open
     if t_end is not None:
         sel &= t <= t_end
@@ -280,37 +343,56 @@ def mfi_heights(params: dict, n_rows: int = 7):
     return np.linspace(hh + 0.025, params["silo_height_m"] - 0.1, n_rows)
 
 
-def analyse_run(rec) -> dict:
-    """Headline numbers and the curves of one run record.  A run of a symmetry sector
-    (``sector_deg`` < 360) reports masses and flow rates for the whole silo (its own
-    divided by sector_deg / 360); times, pressures and the MFI are its own."""
-    p = rec.params
-    a = rec.attrs
-    sector_deg = float(p.get("sector_deg", 360.0))   # run files made before the sector existed: whole silo
-    whole = 360.0 / sector_deg
-    phases = {ph["name"]: ph for ph in json.loads(a["phases"])} if isinstance(a["phases"], str) else \
-        {ph["name"]: ph for ph in a["phases"]}
+def _phases(attrs) -> dict:
+    ph = attrs["phases"]
+    return {p["name"]: p for p in (json.loads(ph) if isinstance(ph, str) else ph)}
+
+
+def _sector_deg(params) -> float:
+    """The run's sector [deg]; run files made before the sector existed are the whole silo."""
+    return float(params.get("sector_deg", _DEFAULTS.sector_deg))
+
+
+def _measure(rec) -> dict:
+    """Everything :func:`analyze_run` and :func:`curves` take from one run record."""
+    p, a, f = rec.params, rec.attrs, rec.fields
     t_open = float(a["outlet_open_time_s"])
     t = rec.time
-    P = rec.series("wall_pressure")
-    st = phases["static"]
-    p_ns = static_pressure(t, P, st["t_start_s"], st["t_end_s"])
-    p_nd = dynamic_max_pressure(t, P, t_open)
-    op = overpressure_coefficient(p_ns, p_nd)
-    tt, mm = discharge.cumulative_discharge(rec.fields["exit_time"].data, rec.fields["exit_mass"].data, t_open)
-    dt_ = discharge_time(tt, mm, float(a["bed_mass_kg"]))
-    f = rec.fields
+    pressure = rec.series("wall_pressure")
+    st = _phases(a)["static"]
+    p_ns = static_pressure(t, pressure, st["t_start_s"], st["t_end_s"])
+    p_nd = dynamic_max_pressure(t, pressure, t_open)
+    tt, mm = discharge.cumulative_discharge(f["exit_time"].data, f["exit_mass"].data, t_open)
     heights = mfi_heights(p)
-    ts, mfi, mfi_h, vw, vc = mfi_time_series(f["slice_time"].data, f["slice_offset"].data,
-                                             f["slice_pos"].data, f["slice_vel"].data,
-                                             0.5 * p["silo_diameter_m"], heights)
-    use = (ts >= t_open + 0.2) & np.isfinite(mfi)
-    mfi_mean = float(np.mean(mfi[use])) if use.any() else float("nan")
+    ts, mfi, mfi_h, _, _ = mfi_time_series(f["slice_time"].data, f["slice_offset"].data,
+                                           f["slice_pos"].data, f["slice_vel"].data,
+                                           0.5 * p["silo_diameter_m"], heights)
+    return dict(t_open=t_open, t=t, pressure=pressure, p_ns=p_ns, p_nd=p_nd, td=tt, md=mm,
+                heights=heights, ts=ts, mfi=mfi, mfi_h=mfi_h)
+
+
+def analyze_run(rec) -> dict:
+    """The numbers of one run record, as one flat dict (headline keys of
+    :data:`HEADLINES` included).  A run of a symmetry sector (``sector_deg`` < 360)
+    reports masses and flow rates for the whole silo (its own divided by
+    sector_deg / 360); times, pressures and the MFI are its own."""
+    p, a, f = rec.params, rec.attrs, rec.fields
+    m = _measure(rec)
+    t_open, t = m["t_open"], m["t"]
+    sector_deg = _sector_deg(p)
+    whole = 360.0 / sector_deg
+    op = overpressure_coefficient(m["p_ns"], m["p_nd"])
+    dt_ = discharge_time(m["td"], m["md"], float(a["bed_mass_kg"]))
+    use = (m["ts"] >= t_open + MFI_STARTUP_S) & np.isfinite(m["mfi"])
+    mfi_mean = float(np.mean(m["mfi"][use])) if use.any() else float("nan")
     edges = f["band_edges"].data
     s_cg = float(p["coarse_grain_factor"])
     d_eq = equivalent_diameter(float(a["clump_mass_kg"]) / p["density_kg_m3"])
-    T_s1 = beverloo_time_to_grain_size(dt_.time_s, p["outlet_diameter_m"], d_eq, d_eq / s_cg) \
+    T_s1 = beverloo_time_to_grain_size(dt_.time_s, p["outlet_diameter_m"], d_eq, d_eq / s_cg, k=BEVERLOO_K) \
         if math.isfinite(dt_.time_s) else float("nan")
+    exits = f["exit_time"].data
+    recorded = float(t[-1] - t_open)
+    pause = longest_outflow_pause(exits, t_open, float(t[-1]))
     return dict(
         tube=bool(p["tube"]), level=rec.settings.get("level"), state_id=rec.state_id,
         coarse_grain_factor=p["coarse_grain_factor"], n_clumps=int(a["n_clumps"]),
@@ -320,16 +402,14 @@ def analyse_run(rec) -> dict:
         clump_equivalent_diameter_m=d_eq, discharge_time_beverloo_seed_grains_s=T_s1,
         overpressure_coefficient=op.gamma, gamma_per_band=op.gamma_per_band.tolist(),
         band_of_max_static=op.band_of_max_static, band_of_max_gamma=op.band_of_max_gamma,
-        max_static_wall_pressure_Pa=float(p_ns.max()), static_pressure_Pa=p_ns.tolist(),
-        dynamic_max_pressure_Pa=p_nd.tolist(),
+        max_static_wall_pressure_Pa=float(m["p_ns"].max()), static_pressure_Pa=m["p_ns"].tolist(),
+        dynamic_max_pressure_Pa=m["p_nd"].tolist(),
         band_centres_m=(0.5 * (edges[:-1] + edges[1:])).tolist(),
         mfi_mean=mfi_mean, flow_regime=flow_regime(mfi_mean) if math.isfinite(mfi_mean) else "undetermined",
-        bed_mass_kg=whole * float(a["bed_mass_kg"]), discharged_mass_kg=whole * float(mm[-1]),
-        recorded_discharge_s=float(t[-1] - t_open), blocked=bool(a["blocked"]),
-        discharged_clumps=int(len(rec.fields["exit_time"].data)),
-        longest_outflow_pause_s=longest_outflow_pause(rec.fields["exit_time"].data, t_open, float(t[-1])),
-        outlet_state=outlet_state(longest_outflow_pause(rec.fields["exit_time"].data, t_open, float(t[-1])),
-                                  float(t[-1] - t_open)),
+        bed_mass_kg=whole * float(a["bed_mass_kg"]), discharged_mass_kg=whole * float(m["md"][-1]),
+        recorded_discharge_s=recorded, blocked=bool(a["blocked"]),
+        discharged_clumps=int(len(exits)),
+        longest_outflow_pause_s=pause, outlet_state=outlet_state(pause, recorded),
         settled_heap_angle_deg=float(a["settled_heap_angle_deg"]),
         fill_mode=str(a.get("fill_mode", p.get("fill_mode", "lattice"))),
         tubular_filling=bool(a.get("tubular_filling", False)),
@@ -339,128 +419,146 @@ def analyse_run(rec) -> dict:
         cpu_time_s=float(a["cpu_time_s"]), particle_steps=int(a["particle_steps"]),
         particle_steps_per_s=float(a["particle_steps_per_s"]), n_steps=int(a["n_steps"]),
         timestep_s=float(a["timestep_s"]),
-        _curves=dict(t=t - t_open, P=P, td=tt, md=whole * mm, ts=ts - t_open, mfi=mfi, mfi_h=mfi_h, heights=heights,
-                     slice_offset=f["slice_offset"].data, slice_pos=f["slice_pos"].data,
-                     slice_vel=f["slice_vel"].data,
-                     slice_layer=np.floor(f["initial_positions"].data[f["slice_index"].data, 2]
-                                          / float(a["layer_thickness_m"])).astype(int),
-                     silo=(p["silo_diameter_m"], p["silo_height_m"], p["outlet_diameter_m"], p["hopper_angle_deg"]),
-                     tube=(p["tube_diameter_m"], p["tube_outlet_clearance_m"]) if p["tube"] else None),
     )
 
 
-def _verdict(ours, paper, tol):
-    if ours is None or (isinstance(ours, float) and not math.isfinite(ours)):
-        return "not reproduced", "n/a"
-    diff = ours - paper
-    return ("reproduced" if abs(diff) <= tol else "not reproduced"), round(diff, 3)
+def curves(rec) -> dict:
+    """The series of one run that the figures draw (times from the opening [s]): wall
+    pressure per band ``t``, ``P`` [Pa]; discharged mass ``td``, ``md`` [kg] (whole
+    silo); MFI ``ts``, ``mfi``, ``mfi_h`` (per cell row at ``heights`` [m]); the
+    central-slice snapshots ``slice_offset``, ``slice_pos`` [m], ``slice_vel`` [m/s],
+    ``slice_layer`` (initial layer of each clump); the outline ``silo`` (D, H, D_o [m],
+    hopper angle [deg]) and ``tube`` (D_t, bottom clearance [m]) or None."""
+    p, a, f = rec.params, rec.attrs, rec.fields
+    m = _measure(rec)
+    whole = 360.0 / _sector_deg(p)
+    t_open = m["t_open"]
+    return dict(t=m["t"] - t_open, P=m["pressure"], td=m["td"], md=whole * m["md"], ts=m["ts"] - t_open,
+                mfi=m["mfi"], mfi_h=m["mfi_h"], heights=m["heights"],
+                slice_offset=f["slice_offset"].data, slice_pos=f["slice_pos"].data,
+                slice_vel=f["slice_vel"].data,
+                slice_layer=np.floor(f["initial_positions"].data[f["slice_index"].data, 2]
+                                     / float(a["layer_thickness_m"])).astype(int),
+                silo=(p["silo_diameter_m"], p["silo_height_m"], p["outlet_diameter_m"], p["hopper_angle_deg"]),
+                tube=(p["tube_diameter_m"], p["tube_outlet_clearance_m"]) if p["tube"] else None)
 
 
-def report_rows(cases: list) -> list:
-    """Paper value vs ours for every headline number."""
-    rows = []
-    by = {c["tube"]: c for c in cases}
-    for tube in (False, True):
-        c = by.get(tube)
-        name = "with tube" if tube else "without tube"
-        if c is None:
-            for q in ("discharge time [s]", "overpressure coefficient γ", "flow regime"):
-                rows.append(dict(quantity=f"{q}, {name}", paper=str(PAPER["regime"][tube]) if q == "flow regime" else
-                                 (PAPER["discharge_time_s"][tube] if "time" in q else PAPER["gamma"][tube]),
-                                 ours="not run", difference="n/a", tolerance="", verdict="not reproduced"))
-            continue
-        state = c.get("outlet_state", "flowing")
-        if state != "flowing":
-            rows.append(dict(quantity=f"outlet flow during the recorded discharge, {name}",
-                             paper="continuous (Figs. 7-8)",
-                             ours=f"{state}: {c['discharged_clumps']} clumps out, outflow paused up to "
-                                  f"{c['longest_outflow_pause_s']:.2f} of {c['recorded_discharge_s']:.2f} s",
-                             difference="", tolerance="",
-                             verdict=f"not reproduced (γ, MFI and the flow rate below are those of {'a' if state == 'clogged' else 'an'} {state} outlet)"))
-        T = c["discharge_time_s"]
-        v, d = _verdict(T, PAPER["discharge_time_s"][tube], 0.25 * PAPER["discharge_time_s"][tube])
-        rows.append(dict(quantity=f"discharge time ({100 * c['discharge_fraction']:.0f} % out) [s], {name}"
-                         + (" (extrapolated)" if c["discharge_time_extrapolated"] else ""),
-                         paper=PAPER["discharge_time_s"][tube], ours=round(T, 3) if math.isfinite(T) else "NaN",
-                         difference=d, tolerance="±25 %", verdict=v))
-        if c["coarse_grain_factor"] != 1.0:
-            T1 = c["discharge_time_beverloo_seed_grains_s"]
-            v, d = _verdict(T1, PAPER["discharge_time_s"][tube], 0.25 * PAPER["discharge_time_s"][tube])
-            rows.append(dict(quantity=f"discharge time [s], {name}, coarse clumps (x{c['coarse_grain_factor']:g}) "
-                             "rescaled to the seed's grains by Beverloo (k = 1.5)",
-                             paper=PAPER["discharge_time_s"][tube], ours=round(T1, 3) if math.isfinite(T1) else "NaN",
-                             difference=d, tolerance="±25 %", verdict=v))
-        g = c["overpressure_coefficient"]
-        v, d = _verdict(g, PAPER["gamma"][tube], 0.1)
-        rows.append(dict(quantity=f"overpressure coefficient γ, {name}", paper=PAPER["gamma"][tube],
-                         ours=round(g, 3), difference=d, tolerance="±0.10", verdict=v))
-        bc = c["band_centres_m"][c["band_of_max_static"]]
-        rows.append(dict(quantity=f"height of the band of max. static pressure [m], {name}",
-                         paper=PAPER["gamma_band_height_m"], ours=round(bc, 3),
-                         difference=round(bc - PAPER["gamma_band_height_m"], 3), tolerance="same band",
-                         verdict="reproduced" if abs(bc - PAPER["gamma_band_height_m"]) < 1e-6 else "not reproduced"))
-        rows.append(dict(quantity=f"flow regime (mean MFI {c['mfi_mean']:.3g}), {name}",
-                         paper=PAPER["regime"][tube], ours=c["flow_regime"], difference="",
-                         tolerance="same regime",
-                         verdict="reproduced" if c["flow_regime"] == PAPER["regime"][tube] else "not reproduced"))
-        rows.append(dict(quantity=f"settled heap angle [deg], {name} ({c['fill_mode']} fill)",
-                         paper="angle of repose (not given)", ours=round(c["settled_heap_angle_deg"], 1),
-                         difference="", tolerance="", verdict="no paper value"))
-        rows.append(dict(quantity=f"max. static wall pressure [Pa], {name}", paper="(Fig. 18/19, not tabulated)",
-                         ours=round(c["max_static_wall_pressure_Pa"], 1), difference="", tolerance="",
-                         verdict="no paper value"))
-        if state != "flowing":   # discharge numbers of a clogged outlet are no reproduction
-            for r in rows:
-                q = r["quantity"]
-                if f", {name}" in q and (q.startswith("discharge time") or q.startswith("overpressure")
-                                         or q.startswith("flow regime")) and r["verdict"] == "reproduced":
-                    r["verdict"] = f"not reproduced ({state} outlet)"
-    if False in by and True in by and all(math.isfinite(by[k]["discharge_time_s"]) for k in by):
-        ratio = by[True]["discharge_time_s"] / by[False]["discharge_time_s"]
-        v, d = _verdict(ratio, 11.0 / 8.0, 0.2)
-        rows.append(dict(quantity="discharge time ratio tube / no tube", paper=round(11 / 8, 3), ours=round(ratio, 3),
-                         difference=d, tolerance="±0.2", verdict=v))
+# ---------------------------------------------------------------------------------------------
+# every case -> the summary
+# ---------------------------------------------------------------------------------------------
+def base_cases(cases: list) -> tuple:
+    """(level, cases) that the summary reports: the runs of the finest level present
+    (in the order of :data:`silolib.params.LEVELS`), and of those one per tube setting —
+    the finest grains (smallest coarse_grain_factor), the later one (in the order given)
+    among equal factors — sorted without the tube first."""
+    if not cases:
+        raise ValueError("cases: no soybean_silo case to summarize")
+    rank = {lv: i for i, lv in enumerate(LEVELS)}
+    level = max((c.get("level") or "smoke" for c in cases), key=lambda lv: rank.get(lv, -1))
+    chosen = {}
+    for c in sorted((c for c in cases if c.get("level") == level), key=lambda c: -c["coarse_grain_factor"]):
+        chosen[c["tube"]] = c
+    return level, [chosen[k] for k in sorted(chosen)]
+
+
+def _tube_name(tube: bool) -> str:
+    return "with tube" if tube else "without tube"
+
+
+def _key(tube: bool) -> str:
+    return "tube" if tube else "no_tube"
+
+
+def case_rows(c: dict) -> list:
+    """Report rows of one case (one tube setting)."""
+    tube = c["tube"]
+    name, k = _tube_name(tube), _key(tube)
+    T_paper = PAPER[f"discharge_time_{k}_s"]
+    state = c.get("outlet_state", "flowing")
+    flowing = state == "flowing"
+    rows = [P.row(f"outlet flow during the recorded discharge, {name}", PAPER["outlet_flows"], None,
+                  headline=f"outlet_flow_{k}", holds=flowing,
+                  ours_text=f"{state}: {c['discharged_clumps']} clumps out, outflow paused up to "
+                            f"{c['longest_outflow_pause_s']:.2f} of {c['recorded_discharge_s']:.2f} s")]
+    discharge_rows = []
+    T = c["discharge_time_s"]
+    discharge_rows.append(P.row(
+        f"discharge time ({100 * c['discharge_fraction']:.0f} % out) [s], {name}"
+        + (" (extrapolated)" if c["discharge_time_extrapolated"] else ""), T_paper, T,
+        headline=f"discharge_time_{k}",
+        note=f"clumps x{c['coarse_grain_factor']:g} the seed's size" if
+        c["coarse_grain_factor"] != _DEFAULTS.coarse_grain_factor else ""))
+    if c["coarse_grain_factor"] != _DEFAULTS.coarse_grain_factor:
+        discharge_rows.append(P.row(
+            f"discharge time [s], {name}, coarse clumps (x{c['coarse_grain_factor']:g}) "
+            f"rescaled to the seed's grains by Beverloo (k = {BEVERLOO_K:g})", T_paper,
+            c["discharge_time_beverloo_seed_grains_s"], headline=f"discharge_time_beverloo_{k}",
+            note="Beverloo's k is itself uncertain (1.3-2.9 in the literature)"))
+    discharge_rows.append(P.row(f"overpressure coefficient γ, {name}", PAPER[f"gamma_{k}"],
+                                c["overpressure_coefficient"], headline=f"gamma_{k}"))
+    regime = PAPER[f"regime_{k}"]
+    expected = "funnel" if tube else "mass"
+    mfi = c["mfi_mean"]
+    mfi_text = f"{mfi:.3g}" if P._finite(mfi) is not None else "nan"
+    discharge_rows.append(P.row(f"flow regime (mean MFI {mfi_text}), {name}", regime, None,
+                                headline=f"flow_regime_{k}", ours_text=c["flow_regime"],
+                                holds=None if c["flow_regime"] == "undetermined" else c["flow_regime"] == expected))
+    if not flowing:    # discharge numbers of a clogged outlet are no reproduction
+        for r in discharge_rows:
+            r["note"] = "; ".join(x for x in (r["note"], f"the outlet was {state}: not a discharge value") if x)
+            if r["verdict"] == P.REPRODUCED:
+                r["verdict"] = P.NOT_REPRODUCED
+                r["verdict_if_flowing"] = P.REPRODUCED
+    rows += discharge_rows
+    bc = c["band_centres_m"][c["band_of_max_static"]]
+    rows.append(P.row(f"height of the band of max. static pressure [m], {name}",
+                      PAPER["max_static_band_height_m"], bc, headline=f"max_static_band_{k}",
+                      note=f"band H{c['band_of_max_static'] + 1}"))
+    rows.append(P.row(f"settled heap angle [deg], {name} ({c['fill_mode']} fill)", PAPER["heap_of_repose"],
+                      None, headline=f"heap_angle_{k}", ours_text=f"{c['settled_heap_angle_deg']:.1f} deg",
+                      holds=c["settled_heap_angle_deg"] >= HEAP_MIN_DEG))
+    rows.append(P.row(f"max. static wall pressure [Pa], {name}", None, c["max_static_wall_pressure_Pa"],
+                      headline=f"max_static_pressure_{k}", note="seed Figs. 18-19 show it, not tabulated"))
     return rows
 
 
-def analyze(out_root: str) -> dict:
-    """Read every completed soybean_silo run under ``out_root``, write summary.json and
-    the figures, return the summary.  With runs of several levels, the finest level
-    present (full > quick > smoke) gives the cases."""
-    from analysis.figures import soybean_silo as figs
+def missing_case_rows(tube: bool) -> list:
+    """Rows of a tube setting that was not run (its paper values, ours 'not run')."""
+    name, k = _tube_name(tube), _key(tube)
+    return [P.row(f"discharge time [s], {name}", PAPER[f"discharge_time_{k}_s"], None,
+                  headline=f"discharge_time_{k}", ours_text="not run"),
+            P.row(f"overpressure coefficient γ, {name}", PAPER[f"gamma_{k}"], None,
+                  headline=f"gamma_{k}", ours_text="not run"),
+            P.row(f"flow regime, {name}", PAPER[f"regime_{k}"], None, headline=f"flow_regime_{k}",
+                  ours_text="not run")]
 
-    paths = sorted(glob.glob(os.path.join(out_root, SCENARIO, "runs", "*.h5")))
-    recs = []
-    for path in paths:
-        try:
-            recs.append(io.read_run(path, scenario=SCENARIO))
-        except io.RunFileError:
-            continue
-    if not recs:
-        raise ValueError(f"out_root: no completed {SCENARIO} run under {out_root}")
-    order = {"smoke": 0, "quick": 1, "full": 2}
-    level = max((r.settings.get("level", "smoke") for r in recs), key=lambda l: order.get(l, -1))
-    recs = [r for r in recs if r.settings.get("level") == level]
-    cases_full = [analyse_run(r) for r in recs]
-    # one case per tube setting: the one with the finest grains, then the latest
-    chosen = {}
-    for c in sorted(cases_full, key=lambda c: -c["coarse_grain_factor"]):
-        chosen[c["tube"]] = c
-    cases_full = [chosen[k] for k in sorted(chosen)]
-    fig_dir = os.path.join(out_root, SCENARIO, "figures")
-    os.makedirs(fig_dir, exist_ok=True)
-    figures = figs.all_figures(cases_full, fig_dir)
-    cases = [{k: v for k, v in c.items() if not k.startswith("_")} for c in cases_full]
-    cpu = float(sum(c["cpu_time_s"] for c in cases))
-    steps = float(sum(c["particle_steps"] for c in cases))
-    summary = dict(
-        scenario=SCENARIO, level=level, cases=io.json_safe(cases), cpu_time_s=cpu,
-        particle_steps_per_s=steps / cpu if cpu > 0 else 0.0,
-        clump_steps_per_s=steps / cpu if cpu > 0 else 0.0,
-        sphere_steps_per_s=4 * steps / cpu if cpu > 0 else 0.0,
-        particle_note="particles are clumps (4 spheres each); particle_steps_per_s counts clump-steps",
-        figures=[os.path.relpath(f, out_root) for f in figures],
-        report=io.json_safe(report_rows(cases)),
-    )
-    io.write_json(os.path.join(out_root, SCENARIO, "summary.json"), summary)
-    return summary
+
+def report_rows(cases: list) -> list:
+    """Paper value vs ours for every headline of the base cases (:func:`base_cases`)."""
+    rows = []
+    by = {c["tube"]: c for c in cases}
+    for tube in (False, True):
+        rows += case_rows(by[tube]) if tube in by else missing_case_rows(tube)
+    if False in by and True in by and all(math.isfinite(by[k]["discharge_time_s"]) for k in by):
+        ratio = by[True]["discharge_time_s"] / by[False]["discharge_time_s"]
+        seed_ratio = PAPER["discharge_time_tube_s"].value / PAPER["discharge_time_no_tube_s"].value
+        rows.append(P.row("discharge time ratio tube / no tube", PAPER["tube_slows_discharge"], None,
+                          headline="discharge_time_ratio", ours_text=f"{ratio:.3g}",
+                          holds=ratio > 1 + 2 * DISCHARGE_TIME_SEED_SPREAD,
+                          note=f"the seed's frames give {seed_ratio:.3g}"))
+    return rows
+
+
+def summarize(cases: list) -> Summary:
+    """The summary of every case: ``numbers`` = the base cases (:func:`base_cases`), the
+    level they are of and their throughput (clumps and member spheres); ``report`` = the
+    rows of :func:`report_rows`."""
+    level, chosen = base_cases(cases)
+    cpu = float(sum(c["cpu_time_s"] for c in chosen))
+    steps = float(sum(c["particle_steps"] for c in chosen))
+    rate = steps / cpu if cpu > 0 else 0.0
+    numbers = dict(cases=chosen, analysed_level=level, particle_steps_per_s=rate, clump_steps_per_s=rate,
+                   sphere_steps_per_s=CLUMP_MEMBERS * rate,
+                   particle_note=f"particles are clumps ({CLUMP_MEMBERS} spheres each); "
+                                 "particle_steps_per_s counts clump-steps")
+    return Summary(numbers=numbers, report=report_rows(chosen))

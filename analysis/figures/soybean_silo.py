@@ -1,6 +1,11 @@
 """soybean_silo figures: discharge curves (seed Figs. 7–8), wall pressure per band
-against time and static vs discharge (Figs. 18–24), MFI against time (Figs. 14–16).
-Each function writes its data as CSV first and draws the PNG from that CSV only.
+against time and static vs discharge (Figs. 18–24), MFI against time (Figs. 14–16),
+central-slice snapshots (Figs. 9–12).
+
+:func:`draw` is the scenario interface's hook (:mod:`analysis.pipeline` calls it): it
+draws the summary's base cases, recomputing their curves from the run records with
+:func:`analysis.soybean_silo.curves`.  Each function takes ``cases`` as a list of
+(case, curves) pairs, writes its data as CSV first and draws the PNG from that CSV only.
 """
 from __future__ import annotations
 
@@ -13,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from analysis import io  # noqa: E402
+from analysis import soybean_silo as A  # noqa: E402
 from analysis.figures.common import save_png  # noqa: E402
 
 
@@ -23,8 +29,7 @@ def _name(tube: bool) -> str:
 def discharge_figure(cases, fig_dir):
     """Discharged mass [kg] against time since opening [s], one CSV per case."""
     csvs = []
-    for c in cases:
-        cv = c["_curves"]
+    for c, cv in cases:
         path = os.path.join(fig_dir, f"discharge_{_name(c['tube'])}.csv")
         io.write_csv(path, {"t": cv["td"], "discharged_mass": cv["md"]}, {"t": "s", "discharged_mass": "kg"})
         csvs.append((c["tube"], path))
@@ -42,8 +47,7 @@ def discharge_figure(cases, fig_dir):
 def pressure_time_figure(cases, fig_dir):
     """Wall pressure per band [Pa] against time since opening [s] (Figs. 18–19)."""
     out = []
-    for c in cases:
-        cv = c["_curves"]
+    for c, cv in cases:
         cols = {"t": cv["t"]}
         units = {"t": "s"}
         for k in range(cv["P"].shape[1]):
@@ -67,8 +71,8 @@ def pressure_time_figure(cases, fig_dir):
 
 def pressure_band_figure(cases, fig_dir):
     """Static and maximal discharge pressure per band against height (Fig. 24)."""
-    cols, units = {"band_centre": np.asarray(cases[0]["band_centres_m"])}, {"band_centre": "m"}
-    for c in cases:
+    cols, units = {"band_centre": np.asarray(cases[0][0]["band_centres_m"])}, {"band_centre": "m"}
+    for c, _ in cases:
         n = _name(c["tube"])
         cols[f"P_static_{n}"] = np.asarray(c["static_pressure_Pa"])
         cols[f"P_dynamic_max_{n}"] = np.asarray(c["dynamic_max_pressure_Pa"])
@@ -77,7 +81,7 @@ def pressure_band_figure(cases, fig_dir):
     io.write_csv(path, cols, units)
     d = io.read_csv(path)
     fig, ax = plt.subplots(figsize=(4.5, 4))
-    for c in cases:
+    for c, _ in cases:
         n = _name(c["tube"])
         lab = "with tube" if c["tube"] else "without tube"
         line, = ax.plot(d[f"P_static_{n}"], 1e3 * d["band_centre"], "o-", label=f"static, {lab}")
@@ -93,8 +97,7 @@ def pressure_band_figure(cases, fig_dir):
 def mfi_figure(cases, fig_dir):
     """MFI against time since opening (all heights, and per height) (Figs. 14–16)."""
     out = []
-    for c in cases:
-        cv = c["_curves"]
+    for c, cv in cases:
         after = cv["ts"] >= -1e-9          # the discharge only (before it the bed is settling)
         cols = {"t": cv["ts"][after], "mfi": cv["mfi"][after]}
         units = {"t": "s", "mfi": "1"}
@@ -105,10 +108,10 @@ def mfi_figure(cases, fig_dir):
         io.write_csv(path, cols, units)
         out.append(path)
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    for c in cases:
+    for c, _ in cases:
         d = io.read_csv(os.path.join(fig_dir, f"mfi_time_{_name(c['tube'])}.csv"))
         ax.plot(d["t"], d["mfi"], "o-", ms=3, label="with tube" if c["tube"] else "without tube")
-    ax.axhline(0.3, color="k", lw=0.8, ls="--", label="MFI = 0.3")
+    ax.axhline(A.MFI_THRESHOLD, color="k", lw=0.8, ls="--", label=f"MFI = {A.MFI_THRESHOLD:g}")
     ax.set_xlabel("time since opening [s]")
     ax.set_ylabel("MFI = v_wall / v_centre")
     ax.legend(fontsize=8)
@@ -121,8 +124,7 @@ def flow_pattern_figure(cases, fig_dir, n_frames: int = 5):
     """Central-slice snapshots (Figs. 9–12): clumps coloured by their initial layer
     (top row) and by speed (bottom row) at ``n_frames`` times from the opening on."""
     out = []
-    for c in cases:
-        cv = c["_curves"]
+    for c, cv in cases:
         ts, off = cv["ts"], cv["slice_offset"]
         k0 = int(np.searchsorted(ts, -1e-9))
         ks = np.unique(np.linspace(k0, len(ts) - 1, n_frames).round().astype(int)) if len(ts) > k0 else []
@@ -176,6 +178,7 @@ def flow_pattern_figure(cases, fig_dir, n_frames: int = 5):
 
 
 def all_figures(cases, fig_dir) -> list:
+    """Every figure of the (case, curves) pairs ``cases``."""
     out = []
     out += flow_pattern_figure(cases, fig_dir)
     out += discharge_figure(cases, fig_dir)
@@ -183,3 +186,14 @@ def all_figures(cases, fig_dir) -> list:
     out += pressure_band_figure(cases, fig_dir)
     out += mfi_figure(cases, fig_dir)
     return out
+
+
+def draw(fig_dir, runs, cases, summary) -> list:
+    """The scenario's figures of the summary's base cases (``summary.numbers["cases"]``),
+    their curves recomputed from the matching run records of ``runs``."""
+    by_id = {r.state_id: r for r in runs}
+    chosen = [(c, A.curves(by_id[c["state_id"]])) for c in summary.numbers["cases"] if c["state_id"] in by_id]
+    if not chosen:
+        return []
+    os.makedirs(fig_dir, exist_ok=True)
+    return all_figures(chosen, fig_dir)
