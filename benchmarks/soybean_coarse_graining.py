@@ -31,7 +31,6 @@ import numpy as np  # noqa: E402
 
 from analysis import discharge, io  # noqa: E402
 from analysis import soybean_silo as A  # noqa: E402
-from analysis.figures.common import completed_runs  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -40,7 +39,7 @@ def find_run(dirs, s, tube=False, fill_mode="pour"):
     """A complete quick-level run of coarse-graining factor ``s`` (runs made before the
     pour existed have no ``fill_mode`` and count as lattice fills)."""
     for d in dirs:
-        for r in completed_runs(d, "soybean_silo"):
+        for r in io.completed_runs(d, "soybean_silo"):
             if (abs(r.params["coarse_grain_factor"] - s) < 1e-9 and bool(r.params["tube"]) == tube
                     and r.params.get("fill_mode", "lattice") == fill_mode
                     and r.settings.get("level") == "quick"):
@@ -50,8 +49,8 @@ def find_run(dirs, s, tube=False, fill_mode="pour"):
 
 def metrics(rec, window_s):
     """Headline numbers of one run over the first ``window_s`` s of its discharge."""
-    c = A.analyse_run(rec)
-    cv = c["_curves"]
+    c = A.analyze_run(rec)
+    cv = A.curves(rec)
     t_open = float(rec.attrs["outlet_open_time_s"])
     P = rec.series("wall_pressure")
     p_nd = A.dynamic_max_pressure(rec.time, P, t_open, t_open + window_s)
@@ -59,10 +58,11 @@ def metrics(rec, window_s):
     td, md = cv["td"], cv["md"]
     keep = td <= window_s
     W = discharge.mass_flow_rate(td[keep], md[keep], float(md[keep][-1]), window=(0.3, 1.0)).rate_kg_per_s
-    T = 0.95 * c["bed_mass_kg"] / W
+    T = A.DISCHARGE_FRACTION * c["bed_mass_kg"] / W
     d_eq = c["clump_equivalent_diameter_m"]
-    T1 = A.beverloo_time_to_grain_size(T, rec.params["outlet_diameter_m"], d_eq, d_eq / c["coarse_grain_factor"])
-    ok = (cv["ts"] > 0.2) & (cv["ts"] <= window_s) & np.isfinite(cv["mfi"])
+    T1 = A.beverloo_time_to_grain_size(T, rec.params["outlet_diameter_m"], d_eq, d_eq / c["coarse_grain_factor"],
+                                       k=A.BEVERLOO_K)
+    ok = (cv["ts"] > A.MFI_STARTUP_S) & (cv["ts"] <= window_s) & np.isfinite(cv["mfi"])
     mfi = float(np.mean(cv["mfi"][ok])) if ok.any() else float("nan")
     return dict(s=c["coarse_grain_factor"], n_clumps=c["n_clumps"], gamma=gamma, W=W, T=T, T_seed=T1,
                 mfi=mfi, p_ns_max=c["max_static_wall_pressure_Pa"], band_max=c["band_of_max_static"],

@@ -21,7 +21,6 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from analysis import io  # noqa: E402
 from analysis import soybean_silo as A  # noqa: E402
-from analysis.figures.common import completed_runs  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -31,7 +30,7 @@ def find_runs(dirs, level="quick"):
     (runs made before the pour existed count as lattice fills); the last one found wins."""
     out = {}
     for d in dirs:
-        for r in completed_runs(d, "soybean_silo"):
+        for r in io.completed_runs(d, "soybean_silo"):
             if r.settings.get("level") != level:
                 continue
             key = (bool(r.params["tube"]), r.params.get("fill_mode", "lattice"),
@@ -41,7 +40,7 @@ def find_runs(dirs, level="quick"):
 
 
 def row(rec) -> dict:
-    c = A.analyse_run(rec)
+    c = A.analyze_run(rec)
     a = rec.attrs
     return dict(tube=c["tube"], fill_mode=c["fill_mode"], tubular=c["tubular_filling"],
                 s=c["coarse_grain_factor"], n_clumps=c["n_clumps"], heap=c["settled_heap_angle_deg"],
