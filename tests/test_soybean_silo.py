@@ -1,5 +1,7 @@
 """soybean_silo: clump template, parameters, analysis on synthetic data with known
-answers, tables, and one real smoke run through YADE (subprocess) + analyze()."""
+answers, the scenario interface (paper values, headlines, report rows and their
+verdicts), tables, and real smoke runs through YADE (subprocess) + the pipeline."""
+import glob
 import json
 import math
 import os
@@ -8,14 +10,17 @@ import subprocess
 import numpy as np
 import pytest
 
-from analysis import discharge
+from analysis import discharge, io, paper, pipeline, scenario, timeseries
 from analysis import soybean_silo as A
+from silolib.constants import GRAVITY
+from silolib.geometry import holed_tube
 from silolib.params import params_for_level
 from silolib.params.soybean_silo import CLUMP_VOLUME_OVER_BOX, LEVELS, SoybeanSiloParams
 from silolib.particles import soybean_clump, union_volume_and_inertia
 from silolib.tables import read_table
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SEED_TEXT = sorted(glob.glob(os.path.join(REPO, "..", "shared", "seeds", "001_*.txt")))
 SEED_DIMS = (6.8e-3, 7.0e-3, 5.8e-3)
 
 
@@ -135,12 +140,46 @@ def test_misspelt_parameter_is_refused():
         params_for_level("soybean_silo", "quick", {"tub": "True"})
 
 
+def _tube_wall_cells(p, n_columns):
+    """(angle [rad], height [m]) of the centres of the wall cells of the holed tube of
+    parameter set ``p`` with ``n_columns`` hole columns (as the scene builds it): each
+    (angle, z) grid cell is two triangles, both give the cell's centre; a hole is a
+    missing cell."""
+    mesh = holed_tube(p.tube_diameter_m, p.tube_outlet_clearance_m, p.silo_height_m,
+                      hole_size=p.tube_hole_size_m, hole_rows=p.tube_hole_rows, hole_columns=n_columns,
+                      first_row_z=p.tube_first_row_m, row_spacing=p.tube_row_spacing_m, n_segments=24)
+    v = mesh.vertices[mesh.faces]                                   # (n_faces, 3 vertices, xyz)
+    th = np.arctan2(v[:, :, 1], v[:, :, 0])
+    d = (th - th[:, :1] + math.pi) % (2 * math.pi) - math.pi        # unwrapped about the first vertex
+    mid = th[:, 0] + 0.5 * (d.min(axis=1) + d.max(axis=1))
+    return mid, 0.5 * (v[:, :, 2].min(axis=1) + v[:, :, 2].max(axis=1))
+
+
+def _mirrored_onto_itself(p, n_columns, plane_deg):
+    """Whether the tube's faces map onto themselves in the mirror plane through the axis at
+    ``plane_deg`` (theta -> 2 plane - theta): the holes are then mirror-symmetric."""
+    th, z = _tube_wall_cells(p, n_columns)
+    image = 2 * math.radians(plane_deg) - th
+
+    def cells(a):
+        return set(zip(np.round(np.cos(a), 6) + 0.0, np.round(np.sin(a), 6) + 0.0, np.round(z, 6)))
+    return cells(th) == cells(image)
+
+
 def test_hole_columns_mirror_symmetry():
+    """A sector's mirror planes (theta = 0 and theta = sector_deg) must be planes of
+    symmetry of the tube's holes: the parameter check accepts exactly the column counts
+    whose hole pattern maps onto itself in both planes."""
     ok = dict(tube=True, pour_into_tube=False)
-    for n in (2, 4):
-        params_for_level("soybean_silo", "full", dict(ok, sector_deg=90.0, tube_hole_columns=n))
-    for n in (3, 5):     # columns at 2 pi k / n are always symmetric about theta = 0: a half silo takes any n
-        params_for_level("soybean_silo", "full", dict(ok, sector_deg=180.0, tube_hole_columns=n))
+    for n in (2, 4):     # quarter: even n is symmetric about 0 and 90 deg
+        q = params_for_level("soybean_silo", "full", dict(ok, sector_deg=90.0, tube_hole_columns=n))
+        assert _mirrored_onto_itself(q, n, 0.0) and _mirrored_onto_itself(q, n, 90.0)
+    for n in (3, 5):     # odd n: symmetric about 0 only, so a quarter refuses it and a half takes it
+        h = params_for_level("soybean_silo", "full", dict(ok, sector_deg=180.0, tube_hole_columns=n))
+        assert _mirrored_onto_itself(h, n, 0.0) and _mirrored_onto_itself(h, n, 180.0)
+        assert not _mirrored_onto_itself(h, n, 90.0)
+        with pytest.raises(ValueError, match="tube_hole_columns: .* not symmetric about the mirror plane at 90"):
+            params_for_level("soybean_silo", "full", dict(ok, sector_deg=90.0, tube_hole_columns=n))
 
 
 def test_sector_parameter_keeps_stored_runs_identity():
@@ -259,7 +298,7 @@ def test_discharge_time_exact_and_extrapolated():
     w1 = discharge.beverloo_orifice_flow_rate(720, 0.07, 0.0065)
     w2 = discharge.beverloo_orifice_flow_rate(720, 0.07, 0.0163)
     assert A.beverloo_time_to_grain_size(8.0, 0.07, 0.0163, 0.0065) == pytest.approx(8.0 * w2 / w1)
-    assert w1 == pytest.approx(0.58 * 720 * math.sqrt(9.81) * (0.07 - 1.5 * 0.0065) ** 2.5)
+    assert w1 == pytest.approx(0.58 * 720 * math.sqrt(GRAVITY) * (0.07 - 1.5 * 0.0065) ** 2.5)
 
 
 def test_longest_outflow_pause_flags_a_clog():
@@ -275,33 +314,189 @@ def test_longest_outflow_pause_flags_a_clog():
     assert A.longest_outflow_pause([], 0.0, 0.6) == pytest.approx(0.6)
 
 
-def test_moving_average():
+def test_pressure_smoothing_is_the_shared_moving_average():
+    """No local copy: the module uses analysis.timeseries.moving_average, and the band
+    pressure of a single band (1D) is smoothed like a column of a 2D array."""
+    assert A.moving_average is timeseries.moving_average
     t = np.arange(10.0)
     y = np.arange(10.0)
-    assert A.moving_average(t, y, 2.0)[5, 0] == pytest.approx(5.0)
-    assert A.moving_average(t, y, 2.0)[0, 0] == pytest.approx(0.5)
+    assert A.moving_average(t, y, 2.0)[5] == pytest.approx(5.0)
+    assert A.moving_average(t, y, 2.0)[0] == pytest.approx(0.5)          # edge: mean of samples 0 and 1
+    assert A.dynamic_max_pressure(t, y, 0.0, smooth_s=2.0) == pytest.approx([8.5])   # (8 + 9) / 2 at the end
 
 
 # ---------------------------------------------------------------------------------------------
-# one real smoke run
+# the scenario interface: paper values, headlines, summary and report rows
 # ---------------------------------------------------------------------------------------------
-def test_smoke_run_and_analyze(tmp_path):
+def test_module_implements_the_interface():
+    assert scenario.check_module(A, "soybean_silo") is A
+    assert scenario.analysis_module("soybean_silo") is A
+    for name, entry in A.PAPER.items():
+        assert entry.source.startswith("seed 001, "), name
+        assert any(w in entry.source for w in ("Fig.", "Figs.", "Sec.", "eq.")), name
+
+
+def test_headlines_are_those_of_the_stored_sweep():
+    """The speed-against-error summary stored in docs/ was made with these headlines:
+    same keys, labels, units and order (the sweep compares them row by row)."""
+    with open(os.path.join(REPO, "docs", "speed_error", "soybean_silo.json")) as f:
+        stored = json.load(f)
+    assert [[h.key, h.label, h.unit] for h in A.HEADLINES] == stored["headlines"]
+    assert all(h.in_max for h in A.HEADLINES)
+    for finding in stored.get("findings", []):
+        assert set(finding) == {"title", "text", "source"} and all(finding.values())
+
+
+@pytest.mark.skipif(not SEED_TEXT, reason="seed 001 text not next to the repository (../shared/seeds)")
+def test_paper_values_are_in_the_seed():
+    """Every number of PAPER as the seed states it (read from its text, not from the module)."""
+    text = open(SEED_TEXT[0], encoding="utf-8").read()
+    assert "overpressure coefficient is about 1.18" in text and A.PAPER["gamma_no_tube"].value == 1.18
+    assert "overpressure coefficient is about 1.32" in text and A.PAPER["gamma_tube"].value == 1.32
+    assert "$H_z = 80$ mm" in text and A.PAPER["max_static_band_height_m"].value == pytest.approx(0.080)
+    assert "(e) $t=8$ s" in text and A.PAPER["discharge_time_no_tube_s"].value == 8.0    # last frame, Figs. 3-4
+    assert "(f) $t = 11$ s" in text and A.PAPER["discharge_time_tube_s"].value == 11.0  # last frame, Figs. 5-6
+    assert "(e) $t = 7$ s (f) $t = 11$ s" in text   # the frame interval that sets the tube's tolerance
+    assert A.PAPER["discharge_time_tube_s"].band == 11.0 - 7.0
+    assert "When $MFI > 0.3$, the flow state is the mass flow" in text and A.MFI_THRESHOLD == 0.3
+    assert "flow rate of grains in the silo with a central decompression tube is lower" in text
+
+
+def fake_case(tube, **kw):
+    """A case with the keys the report reads (a flowing outlet, s = 2.5, no heap)."""
+    c = dict(tube=tube, level="quick", state_id=f"id{int(tube)}", coarse_grain_factor=2.5,
+             cpu_time_s=100.0, particle_steps=4.0e6, discharge_time_s=20.0, discharge_time_extrapolated=True,
+             discharge_fraction=0.95, discharge_time_beverloo_seed_grains_s=10.0, overpressure_coefficient=1.0,
+             mfi_mean=0.6, flow_regime="mass", band_centres_m=[0.04, 0.08, 0.13], band_of_max_static=0,
+             settled_heap_angle_deg=-2.0, fill_mode="pour", max_static_wall_pressure_Pa=2000.0,
+             outlet_state="flowing", discharged_clumps=120, longest_outflow_pause_s=0.02,
+             recorded_discharge_s=0.6)
+    c.update(kw)
+    return c
+
+
+def rows_by_headline(cases):
+    s = A.summarize(cases)
+    paper.check_rows(s.report, "test")
+    by = {r["headline"]: r for r in s.report}
+    assert len(by) == len(s.report)          # one stable headline key per row
+    return s, by
+
+
+def test_summary_picks_the_finest_level_then_the_finest_grains():
+    cases = [fake_case(False, level="smoke", coarse_grain_factor=3.0, state_id="a"),
+             fake_case(False, coarse_grain_factor=3.0, state_id="b"),
+             fake_case(False, coarse_grain_factor=2.5, state_id="c"),
+             fake_case(True, coarse_grain_factor=2.5, state_id="d"),
+             fake_case(True, coarse_grain_factor=2.5, state_id="e")]      # equal factors: the later one
+    s = A.summarize(cases)
+    assert s.numbers["analysed_level"] == "quick"
+    assert [c["state_id"] for c in s.numbers["cases"]] == ["c", "e"]
+    assert s.numbers["clump_steps_per_s"] == pytest.approx(4.0e4)
+    assert s.numbers["sphere_steps_per_s"] == pytest.approx(4 * 4.0e4)
+    with pytest.raises(ValueError, match="no soybean_silo case"):
+        A.summarize([])
+
+
+def test_verdicts_at_the_tolerance_edges():
+    """Each band as the policy states it: 8 +- 2 s and 11 +- 4 s (frame intervals of the
+    seed's Figs. 3-6), gamma +- 8.2 % (2x the measured run-to-run change), the band of
+    the static maximum H2 (80 +- 20 mm)."""
+    _, by = rows_by_headline([fake_case(False, discharge_time_beverloo_seed_grains_s=10.0,
+                                        overpressure_coefficient=1.18 * 1.082, band_of_max_static=1),
+                              fake_case(True, discharge_time_beverloo_seed_grains_s=15.01,
+                                        overpressure_coefficient=1.32 * (1 - 0.0821), flow_regime="funnel",
+                                        mfi_mean=0.2)])
+    assert by["discharge_time_beverloo_no_tube"]["verdict"] == paper.REPRODUCED          # 10.0 = 8 + 2
+    assert by["discharge_time_beverloo_tube"]["verdict"] == paper.NOT_REPRODUCED         # 15.01 > 11 + 4
+    assert by["discharge_time_no_tube"]["verdict"] == paper.NOT_REPRODUCED               # 20 s, coarse clumps
+    assert by["gamma_no_tube"]["verdict"] == paper.REPRODUCED
+    assert by["gamma_tube"]["verdict"] == paper.NOT_REPRODUCED
+    assert by["max_static_band_no_tube"]["verdict"] == paper.REPRODUCED                  # H2 = 80 mm
+    assert by["max_static_band_tube"]["verdict"] == paper.NOT_REPRODUCED                 # H1 = 40 mm
+    assert by["flow_regime_no_tube"]["verdict"] == paper.REPRODUCED                      # mass
+    assert by["flow_regime_tube"]["verdict"] == paper.REPRODUCED                         # funnel
+    assert by["heap_angle_no_tube"]["verdict"] == paper.NOT_REPRODUCED                   # flat bed
+    assert by["max_static_pressure_no_tube"]["verdict"] == paper.NO_PAPER_VALUE
+    assert by["outlet_flow_tube"]["verdict"] == paper.REPRODUCED
+    assert "wider than ±25 %" in by["discharge_time_tube"]["tolerance"]                 # the written reason
+    assert by["gamma_no_tube"]["source"].startswith("seed 001")
+
+
+def test_discharge_ratio_is_judged_against_the_seed_to_seed_spread():
+    """The tube must slow the discharge by more than 2x the T95 difference of two seeds
+    (7.8 %): a ratio of 1.15 is not resolved from noise, 1.2 is."""
+    for ratio, verdict in ((1.15, paper.NOT_REPRODUCED), (1.2, paper.REPRODUCED)):
+        _, by = rows_by_headline([fake_case(False), fake_case(True, discharge_time_s=20.0 * ratio)])
+        assert by["discharge_time_ratio"]["verdict"] == verdict, ratio
+        assert by["discharge_time_ratio"]["ours"] == f"{ratio:.3g}"
+
+
+def test_a_clogged_outlet_reproduces_no_discharge_number():
+    _, by = rows_by_headline([fake_case(False, outlet_state="clogged", longest_outflow_pause_s=0.4,
+                                        discharge_time_beverloo_seed_grains_s=8.0, overpressure_coefficient=1.18),
+                              fake_case(True)])
+    assert by["outlet_flow_no_tube"]["verdict"] == paper.NOT_REPRODUCED
+    assert by["outlet_flow_no_tube"]["ours"].startswith("clogged: 120 clumps out")
+    for k in ("discharge_time_beverloo_no_tube", "gamma_no_tube", "flow_regime_no_tube"):
+        assert by[k]["verdict"] == paper.NOT_REPRODUCED and by[k]["verdict_if_flowing"] == paper.REPRODUCED, k
+        assert "clogged" in by[k]["note"]
+    assert by["max_static_band_no_tube"]["verdict"] == paper.NOT_REPRODUCED   # static state: not downgraded
+    assert "verdict_if_flowing" not in by["max_static_band_no_tube"]
+
+
+def test_a_tube_setting_not_run_is_reported_as_such():
+    _, by = rows_by_headline([fake_case(False)])
+    for k in ("discharge_time_tube", "gamma_tube", "flow_regime_tube"):
+        assert by[k]["ours"] == "not run" and by[k]["verdict"] == paper.NOT_REPRODUCED
+    assert "discharge_time_ratio" not in by
+    _, by = rows_by_headline([fake_case(False, mfi_mean=float("nan"), flow_regime="undetermined")])
+    assert by["flow_regime_no_tube"]["verdict"] == paper.NOT_REPRODUCED
+
+
+# ---------------------------------------------------------------------------------------------
+# real smoke runs
+# ---------------------------------------------------------------------------------------------
+def smoke_run(out, *sets):
     cmd = ["/usr/bin/python3", os.path.join(REPO, "yade_scripts", "yade_noserver"),
            "-n", "-x", os.path.join(REPO, "yade_scripts", "soybean_silo.py"), "--level", "smoke",
-           "--out", str(tmp_path), "--set", "tube=True"]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=110)
+           "--out", str(out)]
+    for s in sets:
+        cmd += ["--set", s]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    runs = list((tmp_path / "soybean_silo" / "runs").glob("*.h5"))
-    assert len(runs) == 1
-    from analysis import io
-    rec = io.read_run(str(runs[0]), scenario="soybean_silo")
+    (path,) = glob.glob(os.path.join(str(out), "soybean_silo", "runs", "*.h5"))
+    return io.read_run(path, scenario="soybean_silo")
+
+
+def test_smoke_run_and_analyze(tmp_path):
+    rec = smoke_run(tmp_path, "tube=True")
+    p = params_for_level("soybean_silo", "smoke", {"tube": "True"})
+    a = rec.attrs
     assert rec.completed and rec.params["tube"] is True
     assert rec.series("wall_pressure").shape[1] == 6
-    assert rec.attrs["n_clumps"] > 100
-    assert abs(rec.attrs["clump_mass_kg"] / rec.attrs["clump_mass_template_kg"] - 1) < 0.02
     assert len(rec.fields["slice_time"].data) >= 3
+    # --- independent expectation 1: the grain balance closes EXACTLY against the number of
+    # clumps the parameter set asks for (its mass over the template clump's mass, computed
+    # here without YADE), and every exit record is one clump
+    template = soybean_clump(*p.clump_dims_m)
+    expected = int(round(p.sector_fraction * p.grain_mass_kg / template.mass(p.density_kg_m3)))
+    bal = a["grain_balance"]
+    assert bal["created"] == a["n_clumps"] == len(rec.fields["initial_positions"].data) == expected
+    assert bal["discharged"] == len(rec.fields["exit_time"].data) == len(rec.fields["exit_mass"].data) > 0
+    assert bal["removed"] == 0 and bal["left_uncounted"] == 0            # nothing trimmed, nothing unseen
+    assert bal["in_scene"] + bal["discharged"] == expected and bal["ok"]
+    # --- independent expectation 2: YADE's clump masses (appendClumped, discretization=15)
+    # against density x the union volume of the four member spheres by a 120^3 grid
+    # integration (no Monte Carlo, no YADE; within 0.3 % of the exact union, test above).
+    # YADE integrates each clump on a grid aligned with the axes, so the mass depends on the
+    # clump's orientation: measured -0.4 to +1.3 % per clump, +0.24 % on the bed's mean.
+    # Tolerances: 2 % per clump, 1 % for the mean over the bed (poured and all above the outlet).
+    m_grid = p.density_kg_m3 * grid_union(template.relative_positions, template.radii, n=120)[0]
+    assert rec.fields["exit_mass"].data == pytest.approx(np.full(bal["discharged"], m_grid), rel=0.02)
+    assert a["clump_mass_kg"] == pytest.approx(m_grid, rel=0.02)
+    assert a["bed_mass_kg"] / expected == pytest.approx(m_grid, rel=0.01)
     # the smoke run poured its clumps through the inlet, all of them, and settled them
-    a = rec.attrs
     assert a["fill_mode"] == "pour" and a["fill_complete"]
     assert [ph["name"] for ph in a["phases"]][:2] == ["fill", "settle"]
     assert a["poured_mass_kg"] == pytest.approx(a["bed_mass_kg"], rel=1e-9)
@@ -309,32 +504,29 @@ def test_smoke_run_and_analyze(tmp_path):
     assert 0.5 * rec.params["pour_mass_rate_kg_s"] < a["pour_rate_achieved_kg_s"] <= 1.05 * rec.params["pour_mass_rate_kg_s"]
     poured = rec.series("poured_mass")
     assert poured[0] < poured[-1] == pytest.approx(a["poured_mass_kg"])
-    assert a["grain_balance"]["ok"]
-    s = A.analyze(str(tmp_path))
-    assert s["level"] == "smoke" and len(s["cases"]) == 1
+    # --- the pipeline: analyze_run -> summarize -> figures -> summary.json
+    s = pipeline.analyze_scenario(str(tmp_path), "soybean_silo")
+    assert s["analysed_level"] == "smoke" and len(s["cases"]) == 1
     c = s["cases"][0]
-    for key in ("tube", "discharge_time_s", "overpressure_coefficient", "max_static_wall_pressure_Pa",
-                "flow_regime", "mfi_mean"):
-        assert key in c
-    assert c["max_static_wall_pressure_Pa"] > 0
-    assert c["discharged_mass_kg"] > 0
+    assert c["tube"] is True and c["state_id"] == rec.state_id
+    assert scenario.headline_numbers(A, c)["max_static_wall_pressure_Pa"] > 0
+    assert c["discharged_mass_kg"] == pytest.approx(float(np.sum(rec.fields["exit_mass"].data)), rel=1e-12)
+    assert c["discharged_clumps"] == bal["discharged"]
     assert c["fill_mode"] == "pour" and c["fill_time_s"] > 0
+    assert not any(k.startswith("_") for k in c)                          # one flat dict
+    assert [h["key"] for h in s["headlines"]] == [h.key for h in A.HEADLINES]
+    heads = {r["headline"] for r in s["report"]}
+    assert {"gamma_tube", "discharge_time_tube", "flow_regime_no_tube"} <= heads   # the missing case: "not run"
     for f in s["figures"]:
         assert os.path.exists(os.path.join(str(tmp_path), f))
+    assert "soybean_silo/figures/wall_pressure_bands.png" in s["figures"]
     assert json.load(open(tmp_path / "soybean_silo" / "summary.json"))["cases"][0]["tube"] is True
 
 
 def test_quarter_sector_smoke_run_stays_in_its_sector(tmp_path):
     """A quarter of the silo between mirror planes: the clumps stay in the sector, the
     pressure bands are a quarter of the wall, the analysis reports whole-silo masses."""
-    cmd = ["/usr/bin/python3", os.path.join(REPO, "yade_scripts", "yade_noserver"),
-           "-n", "-x", os.path.join(REPO, "yade_scripts", "soybean_silo.py"), "--level", "smoke",
-           "--out", str(tmp_path), "--set", "sector_deg=90", "--set", "grain_mass_kg=3.2"]
-    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=110)
-    assert r.returncode == 0, r.stderr[-2000:]
-    from analysis import io
-    (path,) = (tmp_path / "soybean_silo" / "runs").glob("*.h5")
-    rec = io.read_run(str(path), scenario="soybean_silo")
+    rec = smoke_run(tmp_path, "sector_deg=90", "grain_mass_kg=3.2")
     a = rec.attrs
     assert a["sector_deg"] == 90.0 and a["grain_balance"]["ok"]
     x = rec.fields["initial_positions"].data
@@ -345,9 +537,14 @@ def test_quarter_sector_smoke_run_stays_in_its_sector(tmp_path):
     R = 0.12
     perimeter_48 = 48 * 2 * R * math.sin(math.pi / 48)
     assert rec.fields["band_area"].data[3] == pytest.approx(0.25 * perimeter_48 * 0.08, rel=1e-9)
-    c = A.analyse_run(rec)
+    c = A.analyze_run(rec)
     assert c["sector_deg"] == 90.0
     assert c["bed_mass_kg"] == pytest.approx(4 * a["bed_mass_kg"], rel=1e-12)
     assert c["discharged_mass_kg"] == pytest.approx(4 * float(np.sum(rec.fields["exit_mass"].data)), rel=1e-9)
+    assert c["flow_rate_kg_per_s"] == pytest.approx(4 * A.discharge_time(
+        *discharge.cumulative_discharge(rec.fields["exit_time"].data, rec.fields["exit_mass"].data,
+                                        a["outlet_open_time_s"]), a["bed_mass_kg"]).flow_rate_kg_per_s, rel=1e-12)
+    cv = A.curves(rec)
+    assert cv["md"][-1] == pytest.approx(c["discharged_mass_kg"], rel=1e-12)   # figures: whole-silo masses too
     # the pour rate is reported for the whole silo
     assert 0.5 * rec.params["pour_mass_rate_kg_s"] < a["pour_rate_achieved_kg_s"] <= 1.05 * rec.params["pour_mass_rate_kg_s"]
