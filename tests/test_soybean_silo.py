@@ -423,6 +423,21 @@ def test_verdicts_at_the_tolerance_edges():
     assert by["gamma_no_tube"]["source"].startswith("seed 001")
 
 
+@pytest.mark.parametrize("key, half_width", [
+    ("discharge_time_no_tube_s", 2.0),        # frames of Figs. 3-4 every 2 s
+    ("discharge_time_tube_s", 4.0),           # the last two frames of Figs. 5-6: 7 s and 11 s
+    ("gamma_no_tube", 0.082 * 1.18),          # 2x the 4.1 % of the Verlet-distance row
+    ("gamma_tube", 0.082 * 1.32),
+    ("max_static_band_height_m", 0.02),       # half of band H2 (60-100 mm)
+])
+def test_paper_bands_are_the_stated_ones(key, half_width):
+    v = A.PAPER[key]
+    assert v.band == pytest.approx(half_width, rel=1e-12)
+    for sign in (-1, 1):
+        assert v.verdict(v.value + sign * 0.999 * half_width) == paper.REPRODUCED
+        assert v.verdict(v.value + sign * 1.001 * half_width) == paper.NOT_REPRODUCED
+
+
 def test_discharge_ratio_is_judged_against_the_seed_to_seed_spread():
     """The tube must slow the discharge by more than 2x the T95 difference of two seeds
     (7.8 %): a ratio of 1.15 is not resolved from noise, 1.2 is."""
