@@ -47,6 +47,16 @@ def cases_of(mod, runs) -> list:
     return out
 
 
+def figure_module(name: str):
+    """``analysis.figures.<name>`` or None (only this module and the figures import figures)."""
+    import importlib
+    import importlib.util
+    mod_name = f"analysis.figures.{name}"
+    if importlib.util.find_spec(mod_name) is None:
+        return None
+    return importlib.import_module(mod_name)
+
+
 # ---- studies ---------------------------------------------------------------------------------
 
 def stored_study_path(scenario: str, study: str) -> str:
@@ -106,7 +116,7 @@ def build_study(out_root: str, scenario: str, name: str) -> dict:
     data.update(scenario=scenario, study=name, nproc=os.cpu_count(),
                 missing_rows=len(wanted - {r.state_id for r in runs}))
     data.setdefault("cpu_time_s", costs(runs)["cpu_time_s"])
-    figs = api.figure_module(scenario)
+    figs = figure_module(scenario)
     draw = getattr(figs, "draw_study", None) if figs is not None else None
     if draw is not None:
         fig_dir = io.figure_dir(out_root, scenario)
@@ -165,7 +175,7 @@ def analyze_scenario(out_root: str, scenario: str) -> dict | None:
     os.makedirs(fig_dir, exist_ok=True)
     from analysis.figures import common as common_figures
     paths = list(common_figures.draw_discharge_overview(fig_dir, runs, scenario))
-    figs = api.figure_module(scenario)
+    figs = figure_module(scenario)
     if figs is not None and hasattr(figs, "draw"):
         paths += list(figs.draw(fig_dir, runs, cases, summary) or [])
     c = costs(runs)
@@ -178,6 +188,19 @@ def analyze_scenario(out_root: str, scenario: str) -> dict | None:
     out = io.json_safe(out)
     io.write_json(target, out)
     return out
+
+
+def speed_against_error(out_root: str, scenario: str, table: str | None = None, sweep_root: str | None = None):
+    """The scenario's speed-against-error summary with its figure: from this folder's
+    sweep runs when it has any, else from the stored measured summary; None when
+    neither exists.  Returns (summary or None, "runs" | "stored" | None)."""
+    from analysis import speed_error
+    from analysis.figures import speed_error as fig
+    res = speed_error.analyze(out_root, scenario, table, sweep_root, draw=fig.draw)
+    if res is not None:
+        return res, "runs"
+    res = speed_error.from_stored(out_root, scenario, draw=fig.draw)
+    return res, ("stored" if res is not None else None)
 
 
 def load_summary(out_root: str, scenario: str) -> dict | None:
@@ -196,7 +219,7 @@ def global_study_sections(out_root: str) -> list:
     for name, (mod_name, study) in api.global_studies().items():
         fig_dir = os.path.join(out_root, name)
         os.makedirs(fig_dir, exist_ok=True)
-        figs = api.figure_module(mod_name)
+        figs = figure_module(mod_name)
         paths = []
         if figs is not None and hasattr(figs, "draw_study"):
             paths = [os.path.relpath(p, out_root) for p in figs.draw_study(name, fig_dir, [], None) or []

@@ -14,8 +14,9 @@ and the figures need (JSON-safe numbers, strings, lists).  It always holds
 ``state_id``, ``level``, ``cpu_time_s`` and ``particle_steps`` (added by
 :func:`run_basics` if the module does not set them).
 
-``analysis/figures/<scenario>.py`` has ``draw(fig_dir, runs, cases, summary) ->
-list of paths``; :mod:`analysis.pipeline` calls everything in order.
+The figures module of a scenario has ``draw(fig_dir, runs, cases, summary) -> list of
+paths`` (and ``draw_study(name, fig_dir, runs, data)`` for its studies);
+:mod:`analysis.pipeline` calls everything in order.
 """
 from __future__ import annotations
 
@@ -100,14 +101,6 @@ def analysis_module(name: str):
     if importlib.util.find_spec(mod_name) is None:
         return None
     return check_module(importlib.import_module(mod_name), name)
-
-
-def figure_module(name: str):
-    """``analysis.figures.<name>`` or None."""
-    mod_name = f"analysis.figures.{name}"
-    if importlib.util.find_spec(mod_name) is None:
-        return None
-    return importlib.import_module(mod_name)
 
 
 def global_studies() -> dict:

@@ -220,12 +220,14 @@ def collect(scenario: str, table: str, sweep_root: str) -> list:
     return rows
 
 
-def analyze(out_root: str, scenario: str, table: str | None = None, sweep_root: str | None = None):
+def analyze(out_root: str, scenario: str, table: str | None = None, sweep_root: str | None = None,
+            draw=None):
     """Speed against error of ``scenario`` from the stored runs of its sweep ``table``
     (default ``yade_scripts/tables/<scenario>.sweep.table``) under ``sweep_root``
-    (default :func:`io.sweep_dir`): writes
-    ``out_root/<scenario>/speed_error.json`` and the figure, returns the summary; None
-    (and no file; an older one is removed) when no row of the sweep has a stored run."""
+    (default :func:`io.sweep_dir`): writes ``out_root/<scenario>/speed_error.json`` (and
+    the figure, when ``draw(result, fig_dir) -> paths`` is given: the pipeline passes
+    ``analysis.figures.speed_error.draw``), returns the summary; None (and no file; an
+    older one is removed) when no row of the sweep has a stored run."""
     sweep_root = sweep_root or io.sweep_dir(out_root)
     table = table or sweep_table(scenario)
     target = io.speed_error_path(out_root, scenario)
@@ -239,16 +241,18 @@ def analyze(out_root: str, scenario: str, table: str | None = None, sweep_root: 
         r["particle_steps_per_s"] = src.get("particle_steps_per_s")
     result["table"] = os.path.relpath(table, io.repo_root())
     result["nproc"] = os.cpu_count()
-    return _publish(out_root, scenario, result)
+    return _publish(out_root, scenario, result, draw)
 
 
-def _publish(out_root: str, scenario: str, result: dict) -> dict:
-    """Draw the front of ``result`` into ``out_root/<scenario>/figures`` and write it as
-    ``out_root/<scenario>/speed_error.json``; returns it with its figure paths."""
-    from analysis.figures import speed_error as fig
-    fig_dir = io.figure_dir(out_root, scenario)
-    os.makedirs(fig_dir, exist_ok=True)
-    paths = fig.draw(result, fig_dir)
+def _publish(out_root: str, scenario: str, result: dict, draw=None) -> dict:
+    """Draw the front of ``result`` into ``out_root/<scenario>/figures`` (when ``draw``
+    is given) and write it as ``out_root/<scenario>/speed_error.json``; returns it with
+    its figure paths."""
+    paths = []
+    if draw is not None:
+        fig_dir = io.figure_dir(out_root, scenario)
+        os.makedirs(fig_dir, exist_ok=True)
+        paths = draw(result, fig_dir)
     result["figures"] = [os.path.relpath(p, out_root) for p in paths if p.endswith(".png")]
     io.write_json(io.speed_error_path(out_root, scenario), io.json_safe(result))
     return result
@@ -278,7 +282,7 @@ def stored_path(scenario: str) -> str:
     return os.path.join(io.stored_dir("speed_error"), f"{scenario}.json")
 
 
-def from_stored(out_root: str, scenario: str):
+def from_stored(out_root: str, scenario: str, draw=None):
     """When this results folder has no sweep runs of ``scenario``: the measured sweep
     summary kept in ``docs/speed_error/<scenario>.json`` (written by ``store``), marked
     with its origin, copied to ``out_root/<scenario>/speed_error.json`` with its figure
@@ -289,7 +293,7 @@ def from_stored(out_root: str, scenario: str):
         return None
     result["source"] = (f"{os.path.join(STORED_DIR, scenario + '.json')} (measured {result.get('stored_on', '?')}, "
                         f"commit {result.get('stored_commit', '?')}; its run files are not in this results folder)")
-    return _publish(out_root, scenario, result)
+    return _publish(out_root, scenario, result, draw)
 
 
 def store(out_root: str, scenario: str, stored_on: str, commit: str) -> str:

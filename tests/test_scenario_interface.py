@@ -48,12 +48,13 @@ def test_every_scenario_implements_the_interface():
 
 
 def test_only_figures_and_pipeline_import_figures():
+    imports = re.compile(r"^\s*(from\s+(analysis\.figures|\.figures|\.\s+import\s+figures)|import\s+analysis\.figures)"
+                         r"|import_module\(.*figures", re.M)
     for name in sorted(os.listdir(os.path.join(REPO, "analysis"))):
         if not name.endswith(".py") or name == "pipeline.py":
             continue
         text = open(os.path.join(REPO, "analysis", name)).read()
-        assert "analysis.figures" not in text and "from .figures" not in text \
-            and "from . import figures" not in text, f"analysis/{name} imports analysis.figures"
+        assert not imports.search(text), f"analysis/{name} imports analysis.figures"
 
 
 def test_toy_fifth_scenario_is_only_new_files(tmp_path):

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from analysis import io, report, speed_error
+from analysis import io, pipeline, report, speed_error
 from silolib.params import params_for_level
 from silolib.tables import RUN_COLUMNS, read_sweep_table, read_table, sweep_roles, table_row
 
@@ -195,7 +195,8 @@ def test_analyze_writes_json_figure_and_report_shows_the_front(tmp_path, monkeyp
     fake = {0.1: dict(emptying_time_s=0.40, flow_rate_kg_per_s=1.0, alpha=0.7),
             0.4: dict(emptying_time_s=0.41, flow_rate_kg_per_s=0.9, alpha=0.7)}
     table, out, sweep_root = _write_sweep_runs(tmp_path, fake, monkeypatch)
-    res = speed_error.analyze(out, "pea_silo", table, sweep_root)
+    res, origin = pipeline.speed_against_error(out, "pea_silo", table, sweep_root)
+    assert origin == "runs"
     by = {r["description"]: r for r in res["rows"]}
     assert by["fast"]["max_abs_error"] == pytest.approx(0.1) and by["fast"]["cpu_time_s"] == 5.0
     assert not by["mid"]["run"] and res["front"] == ["fast", "ref"]
@@ -321,8 +322,8 @@ def test_stored_measured_sweep_summaries_load_and_redraw(tmp_path, scenario):
     report shows: they must load, be marked with their origin, redraw their figure, and be
     consistent (reference row error 0, front rows among the run rows, quick row present)."""
     from analysis import speed_error
-    res = speed_error.from_stored(str(tmp_path), scenario)
-    assert res is not None and "docs/speed_error" in res["source"]
+    res, origin = pipeline.speed_against_error(str(tmp_path), scenario)
+    assert origin == "stored" and res is not None and "docs/speed_error" in res["source"]
     assert all(os.path.exists(os.path.join(tmp_path, f)) for f in res["figures"])
     names = {r["description"] for r in res["rows"] if r["run"]}
     assert set(res["front"]) <= names and res["reference"] in res["front"]

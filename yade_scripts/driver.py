@@ -320,11 +320,11 @@ def analyse(names, out):
         if not os.path.exists(sweep_table(s)):
             continue
         try:
-            res = speed_error.analyze(out, s)
-            if res is not None:
+            res, origin = pipeline.speed_against_error(out, s)
+            if origin == "runs":
                 print(f"[run_all] {s}: speed against error from {res['n_rows_run']} of {len(res['rows'])} "
                       f"sweep rows; front: {', '.join(res['front'])}", flush=True)
-            elif speed_error.from_stored(out, s) is not None:
+            elif origin == "stored":
                 print(f"[run_all] {s}: no sweep runs here; speed against error from the stored measured "
                       f"summary {speed_error.STORED_DIR}/{s}.json", flush=True)
         except Exception as e:
