@@ -81,18 +81,18 @@ def test_cross_section_matches_geometry():
 
 
 @pytest.mark.parametrize("table", [os.path.join(ROOT, "yade_scripts", "tables", name) for name in
-                                   ("pea_capillary.table", "pea_capillary_threshold.table", "pea_silo.smoke.table", "pea_silo.quick.table",
+                                   ("pea_silo.capillary_threshold.table", "pea_silo.smoke.table", "pea_silo.quick.table",
                                     "pea_silo.full.table")])
 def test_tables_have_only_known_columns_and_valid_rows(table):
     header, rows, _ = read_table(table)
-    assert "description" in header and "!SILO_LEVEL" in header
+    assert "description" in header and "level" in header and not any(h.startswith("!") for h in header)
     for row in rows:
-        params = {k: v for k, v in row.items() if not k.startswith("!") and k != "description"}
-        params_for_level("pea_silo", row["!SILO_LEVEL"], params)   # raises on a bad column/value
+        params = {k: v for k, v in row.items() if k not in ("description", "level")}
+        params_for_level("pea_silo", row["level"], params)   # raises on a bad column/value
 
 
 def test_capillary_table_covers_cases_and_seeds():
-    _, rows, _ = read_table(os.path.join(ROOT, "yade_scripts", "tables", "pea_capillary.table"))
+    _, rows, _ = read_table(os.path.join(ROOT, "yade_scripts", "tables", "pea_silo.quick.table"))
     by_c = {}
     for r in rows:
         by_c.setdefault(float(r["cohesion_over_cmax"]), set()).add(int(r["seed"]))

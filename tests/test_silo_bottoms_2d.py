@@ -81,12 +81,12 @@ def test_levels_and_tables():
         p = params_for_level("silo_bottoms_2d", level)
         assert p.scenario == "silo_bottoms_2d"
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"silo_bottoms_2d.{level}.table"))
-        assert "description" in header and "!SILO_LEVEL" in header
+        assert "description" in header and "level" in header
         assert sorted(r["bottom"] for r in rows) == ["double", "flat", "hopper"]
         for r in rows:
-            assert r["!SILO_LEVEL"] == level
+            assert r["level"] == level
             params_for_level("silo_bottoms_2d", level, {k: v for k, v in r.items()
-                                                          if k not in ("description", "!SILO_LEVEL")})
+                                                          if k not in ("description", "level")})
         assert LEVELS[level]["run"]["record_period_s"] <= 0.1   # >= 10 Hz
     assert params_for_level("silo_bottoms_2d", "full").n_grains == 7500
 

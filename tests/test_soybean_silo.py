@@ -204,12 +204,12 @@ def test_levels_and_tables():
         assert set(LEVELS[level]["run"]) >= {"settle_time_s", "lattice_settle_time_s", "static_time_s",
                                              "max_discharge_time_s", "snapshot_period_s"}
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"soybean_silo.{level}.table"))
-        assert "description" in header and "!SILO_LEVEL" in header
+        assert "description" in header and "level" in header
         assert {r["tube"] for r in rows} == {"False", "True"}
         for r in rows:
-            assert r["!SILO_LEVEL"] == level
+            assert r["level"] == level
             params_for_level("soybean_silo", level,
-                             {k: v for k, v in r.items() if not k.startswith("!") and k != "description"})
+                             {k: v for k, v in r.items() if k not in ("description", "level")})
     # the quick level pours (over the tube at s = 2.5, see docs); the full level pours into the tube
     q = params_for_level("soybean_silo", "quick", {"tube": True})
     assert q.fill_mode == "pour" and not q.tubular_filling and q.coarse_grain_factor == 2.5

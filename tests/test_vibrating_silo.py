@@ -83,11 +83,11 @@ def test_contact_constants_formula():
 def test_tables_match_the_parameter_set():
     for level in ("smoke", "quick", "full"):
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"vibrating_silo.{level}.table"))
-        assert "description" in header and "!SILO_LEVEL" in header
+        assert "description" in header and "level" in header
         for row in rows:
-            assert row["!SILO_LEVEL"] == level
+            assert row["level"] == level
             params_for_level("vibrating_silo", level,
-                             {k: v for k, v in row.items() if not k.startswith("!") and k != "description"})
+                             {k: v for k, v in row.items() if k not in ("description", "level")})
     assert set(LEVELS) == {"smoke", "quick", "full"}
 
 
