@@ -22,10 +22,10 @@ from yade.wrapper import FrictMat, GlobalStiffnessTimeStepper, MatchMaker, Newto
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
-from silolib.geometry.cylinder import (clip_to_sector, conical_silo, hertz_impact_overlap,  # noqa: E402
-                                       holed_tube, in_sector, inlet_column_height, mirror_planes,
-                                       place_clumps_in_column, point_in_silo)
+from silolib.geometry.cylinder import (clip_to_sector, conical_silo, holed_tube, in_sector,  # noqa: E402
+                                       mirror_planes, point_in_silo)
 from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
+from silolib.pouring import hertz_impact_overlap, inlet_column_height, place_clumps_in_column  # noqa: E402
 from yade_scripts.common.engines import Outflow, add_mesh, engine_list  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 

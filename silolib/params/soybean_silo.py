@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from silolib.constants import GRAVITY
 from silolib.geometry.cylinder import SECTORS_DEG
 
 from .base import ScenarioParams, param
@@ -146,7 +147,7 @@ class SoybeanSiloParams(ScenarioParams):
     @property
     def pour_speed_m_s(self) -> float:
         """Downward speed [m/s] of the clumps entering the inlet: free fall from pour_drop_height_m."""
-        return math.sqrt(2.0 * 9.81 * self.pour_drop_height_m)
+        return math.sqrt(2.0 * GRAVITY * self.pour_drop_height_m)
 
     @property
     def tubular_filling(self) -> bool:
@@ -166,7 +167,7 @@ class SoybeanSiloParams(ScenarioParams):
         r = self.pour_inlet_radius_used_m()
         phi = INLET_FILL_FRACTION if self.sector_deg == 360.0 else INLET_FILL_FRACTION_SECTOR
         return phi * self.density_kg_m3 * math.pi * r * r * \
-            (self.pour_speed_m_s + 0.5 * 9.81 * self.pour_batch_period_s)
+            (self.pour_speed_m_s + 0.5 * GRAVITY * self.pour_batch_period_s)
 
     def band_edges_m(self):
         from silolib.geometry.cylinder import parse_band_edges

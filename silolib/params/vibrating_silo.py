@@ -19,10 +19,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from silolib.constants import GRAVITY  # noqa: F401  (importable from here as before)
+
 from .base import ScenarioParams, param
 
 SOLID_FRACTION_ESTIMATE = 0.60   # random packing of 10 %-polydisperse spheres (sizing only)
-GRAVITY = 9.81                   # [m/s^2]
 MAX_AMPLITUDE_OVER_WIDTH = 0.05  # amplitude must stay below this fraction of the box width
 
 
