@@ -6,7 +6,7 @@ import math
 import numpy as np
 import yade
 from yade import utils
-from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
+from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop, GlobalStiffnessTimeStepper,
                           NewtonIntegrator, PyRunner, Bo1_Sphere_Aabb, Bo1_Facet_Aabb,
                           Ig2_Sphere_Sphere_ScGeom, Ig2_Facet_Sphere_ScGeom,
                           Ig2_Sphere_Sphere_ScGeom6D, Ig2_Facet_Sphere_ScGeom6D,
@@ -17,6 +17,7 @@ from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
                           MatchMaker)
 
 from silolib import particles
+from silolib.constants import GRAVITY
 
 CONTACT_LAWS = ("linear", "capillary", "hertz_mindlin")
 
@@ -76,15 +77,30 @@ def interaction_loop(contact_law: str, *, friction_pairs: dict | None = None,
                             Law2_ScGeom_ViscElPhys_Basic(label="contactLaw")])
 
 
-def engine_list(contact_law: str, *, gravity=(0.0, 0.0, -9.81), damping: float = 0.0,
+def engine_list(contact_law: str, *, gravity=(0.0, 0.0, -GRAVITY), damping: float = 0.0,
                 kinematic_engines=(), hook_period: int = 100,
-                friction_pairs=None, mindlin=None, verlet_dist: float = -0.1):
+                friction_pairs=None, mindlin=None, verlet_dist: float = -0.1,
+                timestepper: dict | None = None, pre_hook_engines=()):
     """The whole engine list of a scene, in YADE's order.
 
     ForceResetter, collider, InteractionLoop(contact_law), kinematic wall engines,
-    NewtonIntegrator(gravity [m/s^2], damping = 0: no numerical damping), and one
-    PyRunner every ``hook_period`` steps calling the run loop's ``tick`` (label
-    ``hooks``), which also removes discharged grains (:class:`Outflow`).
+    [GlobalStiffnessTimeStepper], NewtonIntegrator(gravity [m/s^2], damping = 0: no
+    numerical damping), ``pre_hook_engines``, and one PyRunner every ``hook_period``
+    steps calling the run loop's ``tick`` (label ``hooks``), which also removes
+    discharged grains (:class:`Outflow`).
+
+    ``timestepper``: keyword arguments of YADE's ``GlobalStiffnessTimeStepper`` (e.g.
+    ``timestepSafetyCoefficient``, ``timeStepUpdateInterval``, ``maxDt``, ``defaultDt``);
+    given, the stepper (label ``timestepper``) sits after the interaction loop and the
+    kinematic engines, just before the integrator: it reads the contact stiffnesses of
+    the current step and sets the step the integrator then uses.  ``O.dt`` is still to
+    be set by the scene (the step until the stepper's first update).
+
+    ``pre_hook_engines``: engines run every step after the integrator and before the run
+    loop's PyRunner (a scene's own per-step watcher).  A scene's PyRunner that must run
+    after the run loop's (soybean's pour) is appended to the list by the scene.
+
+    Engines and functors are found by label with :func:`labelled` (never by position).
 
     YADE's DomainLimiter is not used: deleting a body from it while the main thread
     waits in ``O.wait()`` aborted the process (GIL not held) in this YADE build.
@@ -93,9 +109,35 @@ def engine_list(contact_law: str, *, gravity=(0.0, 0.0, -9.81), damping: float =
                InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()], verletDist=verlet_dist),
                interaction_loop(contact_law, friction_pairs=friction_pairs, mindlin=mindlin)]
     engines += list(kinematic_engines)
+    if timestepper is not None:
+        engines.append(GlobalStiffnessTimeStepper(**dict(timestepper), label="timestepper"))
     engines.append(NewtonIntegrator(gravity=tuple(gravity), damping=damping, label="newton"))
+    engines += list(pre_hook_engines)
     engines.append(PyRunner(command="_silo_run.tick()", iterPeriod=int(hook_period), label="hooks"))
     return engines
+
+
+def labelled(label: str):
+    """The engine of the current engine list, or the functor of one of its
+    InteractionLoops, whose label is ``label`` (``"newton"``, ``"hooks"``,
+    ``"timestepper"``, ``"contactLaw"``, ``"capillaryLaw"``, a wall engine's label);
+    ``ValueError`` naming the labels there are when none or several have it."""
+    O = omega()
+    found, labels = [], []
+    for e in O.engines:
+        items = [e]
+        if isinstance(e, InteractionLoop):
+            items += (list(e.geomDispatcher.functors) + list(e.physDispatcher.functors)
+                      + list(e.lawDispatcher.functors))
+        for x in items:
+            if x.label:
+                labels.append(x.label)
+            if x.label == label:
+                found.append(x)
+    if len(found) != 1:
+        raise ValueError(f"label: {len(found)} engines or functors labelled {label!r} in the engine list "
+                         f"(labels: {', '.join(labels) or 'none'})")
+    return found[0]
 
 
 def add_mesh(mesh, material, *, groups=None) -> dict:

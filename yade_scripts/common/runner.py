@@ -3,19 +3,25 @@ progress line, and the phase loop that every scenario script uses.
 
 Order of use in a scenario script (sections as in a Dedalus example)::
 
-    ctx = start("pea_silo")                 # parameters, settings, paths; skip if complete
+    ctx = start("pea_silo")                 # parameters, settings, paths; None if complete
     ... build the scene from silolib meshes and particles ...
     O.engines = engine_list(...)            # includes the PyRunner that calls ctx.tick()
-    rec = ctx.recorder({...named samplers...})
-    ctx.run_phase("settle", duration_s=...) # PyRunner drives record / guard / progress
-    ...
-    ctx.finish(fields={...}, summary={...}) # HDF5 written atomically, completed=True
+    ctx.outflow, ctx.guard = Outflow(...), BlowUpGuard(...)
+    ctx.add_samplers({...named samplers...})   # yade_scripts.common.samplers
+    ctx.add_tick_hook(fn)                   # optional: fn() every tick, before the outflow scan
+    ctx.run_phase("settle", duration_s=..., until=AtRest(...))   # the PyRunner drives
+    ...                                     # record / guard / progress / phase end
+    rule = StopRule(ctx.outflow, ...)       # yade_scripts.common.stopping, at the opening
+    ctx.run_phase("discharge", duration_s=..., until=rule.until)
+    ctx.finish(fields={...}, attrs={...})   # HDF5 written atomically, completed=True
+
+The fields a scene sets or reads are declared (and documented) in
+:meth:`RunContext.__init__`.
 """
 from __future__ import annotations
 
 import __main__
 import argparse
-import json
 import math
 import os
 import platform
@@ -117,20 +123,34 @@ class RunContext:
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
         if io.is_complete(self.path, scenario) and not args.force:
             raise SkipRun(self.path)
+        # ---- set by the scene (every other field is the run loop's own) ----
+        #: :class:`~yade_scripts.common.engines.Outflow` that removes and logs discharged
+        #: grains (scanned every tick; its grain balance is checked and stored by finish())
+        self.outflow = None
+        #: :class:`BlowUpGuard` checked every tick (its own period) and at every phase end
+        self.guard = None
+        #: [kg] mass of the grains added so far by a scene that pours them in batches
+        #: (recorded as a series by the scenes that do; 0 for a scene filled at once)
+        self.poured_mass = 0.0
+        # ---- recorder: {name: (callable, units, long_name)} and the sampled values ----
         self.samplers = {}
         self.samples = {}
-        self.guard = None
-        self.outflow = None
-        self.phase = None
-        self.phase_log = []
+        # ---- run loop ----
+        self.tick_hooks = []       # callables run every tick before the outflow scan (add_tick_hook)
+        self.phase = None          # the running phase: name, t0, iter0, wall0, duration_s, until, ...
+        self.phase_log = []        # one entry per finished phase (stored as the ``phases`` attribute)
+        #: the exception that stopped the simulation from inside a PyRunner (a tick, or a
+        #: scene's own runner through stop_with); run_phase re-raises it
+        self.error = None
+        self.truncated = False     # a phase was cut by --max-steps: the run file is not complete
+        self.energy_laws = None    # Mindlin laws whose energy terms are recorded (smoke level)
+        # ---- cost accounting ----
         self.cpu0, self.wall0 = time.process_time(), time.time()
-        self.particle_steps = 0
+        self.particle_steps = 0    # sum over steps of the particles in the scene (set_particle_count)
+        self._n_particles = 0
         self._last_iter = 0
         self._next_record = 0.0
         self._last_progress = 0.0
-        self.error = None
-        self.truncated = False
-        self.energy_laws = None   # Mindlin laws whose energy terms are recorded (smoke level)
         __main__._silo_run = self  # the PyRunner's command calls _silo_run.tick()
 
     # ---- recorder -----------------------------------------------------------------
@@ -149,13 +169,29 @@ class RunContext:
             self.samples[name].append(np.asarray(fn(), float))
 
     # ---- loop ---------------------------------------------------------------------
+    def add_tick_hook(self, fn):
+        """Call ``fn()`` every tick (every hook period of steps), after the work count and
+        before the outflow scan: it sees the grains the scan is about to remove (e.g. to
+        accumulate a force between two records).  Hooks run in the order added."""
+        self.tick_hooks.append(fn)
+
+    def stop_with(self, error: BaseException):
+        """Stop the simulation from a scene's own PyRunner (outside ``tick``): the
+        running phase ends and ``run_phase`` raises ``error``."""
+        self.error = error
+        yade.wrapper.Omega().pause()
+
     def tick(self):
-        """Called by the PyRunner: count work, record, guard, progress, phase end."""
+        """Called by the PyRunner every hook period, in this order: count work, the tick
+        hooks, the outflow scan, the recorder, the guard, the progress line, the phase's
+        end (duration, ``until()``, --max-steps)."""
         try:
             O = yade.wrapper.Omega()
             steps = O.iter - self._last_iter
             self._last_iter = O.iter
             self.particle_steps += steps * self.n_particles()
+            for hook in self.tick_hooks:
+                hook()
             if self.outflow is not None:
                 self.outflow(on_early_exit=self._closed_outlet_leak if self.guard is not None else None)
                 self._n_particles = len(self.outflow.grain_ids)
@@ -180,8 +216,7 @@ class RunContext:
                 if done:
                     O.pause()
         except Exception as e:  # stop the simulation, re-raised in run_phase
-            self.error = e
-            yade.wrapper.Omega().pause()
+            self.stop_with(e)
 
     def _closed_outlet_leak(self, i, p):
         """Called by the outflow scan for a grain below the exit level before the outlet
