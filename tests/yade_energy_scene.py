@@ -26,7 +26,7 @@ from yade import utils  # noqa: E402
 from yade.wrapper import FrictMat, MatchMaker  # noqa: E402
 
 from silolib import materials  # noqa: E402
-from yade_scripts.common.engines import engine_list  # noqa: E402
+from yade_scripts.common.engines import engine_list, labelled  # noqa: E402
 
 R, RHO, G_SHEAR, NU = 3.5e-3, 1200.0, 1.0e6, 0.3
 
@@ -58,7 +58,7 @@ def main():
     if moment:
         mindlin.update(krot=0.5 * R ** 2 * 1e3, ktwist=0.0, eta=0.3)   # rolling stiffness ~ kn r^2 / 2 (order)
     O.engines = engine_list("hertz_mindlin", hook_period=10 ** 9, mindlin=mindlin)
-    law = [f for f in O.engines[2].lawDispatcher.functors][0]
+    law = labelled("contactLaw")
     law.calcEnergy = True
     O.trackEnergy = True
     O.dt = frac * materials.rayleigh_timestep(R, RHO, G_SHEAR, NU)

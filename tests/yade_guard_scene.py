@@ -35,6 +35,7 @@ import yade  # noqa: E402
 from yade import utils  # noqa: E402
 from yade.wrapper import PyRunner, ViscElMat  # noqa: E402
 
+from silolib.constants import GRAVITY  # noqa: E402
 from yade_scripts.common.engines import Outflow, add_spheres, engine_list  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, RunContext, main_guard  # noqa: E402
 
@@ -86,7 +87,9 @@ def main():
     for i in grains:
         O.bodies[i].state.vel = vel
     ctx.set_particle_count(len(grains))
-    O.engines = engine_list("linear", hook_period=HOOK_PERIOD)
+    # the watcher runs every step, before the run loop's tick
+    O.engines = engine_list("linear", hook_period=HOOK_PERIOD,
+                            pre_hook_engines=[PyRunner(command="_watch()", iterPeriod=1)])
     first = {}
 
     def watch():
@@ -101,7 +104,6 @@ def main():
 
     __main__ = sys.modules["__main__"]
     __main__._watch = watch
-    O.engines = O.engines[:-1] + [PyRunner(command="_watch()", iterPeriod=1)] + O.engines[-1:]
     O.dt = (4.0 if mode == "big_dt" else 0.2) * math.sqrt(m / KN_CONTACT)
     if mode == "unregistered":
         ctx.outflow = outflow = Outflow([], z_exit=-0.1)
@@ -110,7 +112,7 @@ def main():
         ctx.outflow = outflow = Outflow(grains, z_exit=-2 * R if mode == "hole" else -0.1)
     outflow.counting = mode != "hole"
     mass = m * len(grains)
-    ctx.guard = BlowUpGuard(max_kinetic_energy_J=2 * mass * (9.81 * H + 0.5 ** 2),
+    ctx.guard = BlowUpGuard(max_kinetic_energy_J=2 * mass * (GRAVITY * H + 0.5 ** 2),
                             box=((0.0, 0.0, -R), (L, W, H)), allowed_below_z=0.0 if mode == "hole" else -1.0,
                             grain_ids=grains, period=GUARD_PERIOD)
     ctx.add_samplers({"kinetic_energy": (utils.kineticEnergy, "J", "total kinetic energy")})

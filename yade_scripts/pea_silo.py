@@ -21,11 +21,13 @@ from yade.wrapper import ViscElMat, ViscElCapMat  # noqa: E402
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
+from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry import slot_silo  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, group_force  # noqa: E402
+from yade_scripts.common import samplers  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
-GRAVITY = 9.81            # [m/s^2]
 OVERFILL = 1.15           # grains generated / grains estimated for the bed (trimmed after settling)
 EMPTY_FRACTION = 0.995    # discharge stops when this fraction of the bed mass has left
 BLOCKED_WINDOW_S = 2.0    # default [s]: no grain leaving for this long with grains left = blocked
@@ -132,40 +134,25 @@ def main():
 
     # ---- recorder --------------------------------------------------------------------
     walls = {name: faces[name] for name in ("wall_left", "wall_right", "front", "back", "bottom")}
-
-    def discharged_mass():
-        return outflow.mass
-
-    def grains_above_outlet():
-        n = 0
-        for i in grains:
-            b = O.bodies[i]
-            if b is not None and b.state.pos[2] > 0.0:
-                n += 1
-        return n
-
-    samplers = {
-        "discharged_mass": (discharged_mass, "kg", "mass of grains that left through the outlet"),
-        "grains_in_silo": (grains_above_outlet, "1", "number of grains above the outlet plane"),
-        "kinetic_energy": (lambda: yade.utils.kineticEnergy(), "J", "total kinetic energy"),
-        "max_overlap_ratio": (lambda: yade.utils.maxOverlapRatio() if len(O.interactions) else 0.0,
-                              "1", "largest overlap / radius"),
+    recorded = {
+        "discharged_mass": samplers.discharged_mass(outflow),
+        "grains_in_silo": samplers.grains_in_silo(outflow),
+        "kinetic_energy": samplers.kinetic_energy(),
+        "max_overlap_ratio": samplers.max_overlap_ratio(),
     }
     for name, ids in walls.items():
-        samplers[f"force_{name}"] = ((lambda ids=ids: group_force(ids)), "N",
-                                     f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
+        recorded[f"force_{name}"] = samplers.group_force(ids, f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
     if law == "capillary":
-        samplers["liquid_bridges"] = (lambda: float([e for e in O.engines[2].lawDispatcher.functors
-                                                     if e.label == 'capillaryLaw'][0].NLiqBridg),
-                                      "1", "number of liquid bridges")
-    ctx.add_samplers(samplers)
+        capillary_law = labelled("capillaryLaw")
+        recorded["liquid_bridges"] = ((lambda: float(capillary_law.NLiqBridg)), "1", "number of liquid bridges")
+    ctx.add_samplers(recorded)
 
     # ---- filling and settling ----------------------------------------------------------
     n_g = len(grains)
     # the lattice column falls from fill_top: settle for at least the fall time (+0.05 s)
     t_fall = math.sqrt(2 * max(fill_top - p.bed_height_m, 0.0) / GRAVITY)
     ctx.run_phase("settle", duration_s=max(run["settle_time_s"], t_fall + 0.3), min_duration_s=t_fall + 0.05,
-                  until=lambda: yade.utils.kineticEnergy() < SETTLED_KE_PER_GRAIN * n_g)
+                  until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
     # trim to the bed height (grains whose top is above it) and let the surface relax
     for i in list(grains):
         b = O.bodies[i]
@@ -185,21 +172,12 @@ def main():
         O.bodies.erase(i)
     outflow.counting = True
     t_open = O.time
-    last_flow = dict(t=O.time, m=0.0)
-
-    def discharge_over():
-        m = discharged_mass()
-        if m > last_flow["m"] + 1e-12:
-            last_flow.update(t=O.time, m=m)
-        if m >= EMPTY_FRACTION * bed_mass:
-            return True
-        return O.time - last_flow["t"] > window
-
     window = float(run.get("blocked_window_s", BLOCKED_WINDOW_S))
-    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=discharge_over,
+    stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION, blocked_window_s=window)
+    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=stop.until,
                            min_duration_s=0.05)
     remaining = [i for i in grains if O.bodies[i] is not None and O.bodies[i].state.pos[2] > 0]
-    blocked = (reason == "condition" and discharged_mass() < EMPTY_FRACTION * bed_mass)
+    blocked = reason == "condition" and stop.reason == "blocked"
     # the arch: grains left just above the outlet (centre below ARCH_HEIGHT_D mean diameters,
     # horizontally within one diameter of the slot) when the flow stopped
     half_out = 0.5 * p.outlet_width_m + p.grain_diameter_m

@@ -21,11 +21,13 @@ from yade.wrapper import ViscElMat  # noqa: E402
 from analysis import io  # noqa: E402
 from analysis.silo_bottoms_2d import ARCH_MIN_GRAINS  # noqa: E402  (grains over an outlet for an arch)
 from silolib import materials, particles  # noqa: E402
+from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, group_force  # noqa: E402
+from yade_scripts.common import samplers  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, group_force, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
-GRAVITY = 9.81               # [m/s^2]
 FACET_DEPTH_M = 0.02         # depth (y) of the wall facets; discs sit at its middle
 LATTICE_GAP = 1.25           # lattice spacing / largest diameter (loose: the lattice must collapse
                              # into a random packing; at 1.02 a square lattice of columns stood)
@@ -36,20 +38,9 @@ JAM_KE_PER_GRAIN = 1e-9      # [J] ... below which a bed whose outlets stopped c
 HOOK_PERIOD = 50             # steps between two run-loop ticks (outflow, recorder, guard)
 ARCH_REGION_D = 4.0          # arch snapshots keep grains within half an outlet + this many d_max of it
 MAX_ARCH_SNAPSHOTS = 400     # bound on the number of arch snapshots stored per run
-
-
-class OutflowAt(Outflow):
-    """:class:`Outflow` (which logs each exit's x, i.e. the outlet used) that calls
-    ``on_tick()`` first, every hook period (segment-force accumulation)."""
-
-    def __init__(self, grain_ids, z_exit, on_tick=None):
-        super().__init__(grain_ids, z_exit)
-        self.on_tick = on_tick
-
-    def __call__(self, **kw):
-        if self.on_tick is not None:
-            self.on_tick()
-        super().__call__(**kw)
+# the stop rule's reasons as the run files name them (attribute discharge_end, read by
+# analysis.silo_bottoms_2d); a stop at rest is named by rest_kind(): "jammed" or "at rest"
+DISCHARGE_END = {"emptied": "empty", "blocked": "no flow", None: "duration"}
 
 
 def materials_for(p):
@@ -118,7 +109,7 @@ def main():
     O.engines = engine_list("linear", gravity=(0, 0, -GRAVITY), damping=p.fill_damping,
                             hook_period=HOOK_PERIOD,
                             friction_pairs={(gid, gid): p.friction_grain, (gid, wid): p.friction_wall})
-    newton = [e for e in O.engines if e.label == "newton"][0]
+    newton = labelled("newton")
     force_sum = dict(f=np.zeros(len(segments)), n=0)
 
     def segment_normal_force_now():
@@ -141,7 +132,8 @@ def main():
         force_sum.update(f=np.zeros(len(segments)), n=0)
         return mean
 
-    ctx.outflow = outflow = OutflowAt(grains, z_exit=-2.0 * p.d_max(), on_tick=accumulate_segment_force)
+    ctx.outflow = outflow = Outflow(grains, z_exit=-2.0 * p.d_max())   # logs each exit's x: the outlet used
+    ctx.add_tick_hook(accumulate_segment_force)   # every hook period, before the outflow scan
     O.dt = p.timestep()
     masses = np.array([O.bodies[i].state.mass for i in grains])
     total_mass = float(masses.sum())
@@ -179,25 +171,25 @@ def main():
                         out[j] += 1
         return out
 
-    samplers = {
+    recorded = {
         "discharged_mass": (discharged_mass, "kg", "mass of grains that left, per outlet (left to right)"),
         "discharged_count": (discharged_count, "1", "number of grains that left, per outlet"),
         "grains_in_cell": (grains_in_cells, "1", "grains above the outlet plane in each outlet's share of the width"),
         "grains_over_outlet": (grains_over_outlets, "1", "grains above the outlet plane within half an outlet width + d_max of its centre"),
-        "kinetic_energy": (lambda: yade.utils.kineticEnergy(), "J", "total kinetic energy"),
+        "kinetic_energy": samplers.kinetic_energy(),
         "bottom_segment_normal_force": (segment_normal_force, "N", "normal force of the grains on each bottom segment (left to right), mean over the record period (sampled every hook period)"),
         "bottom_segment_force": ((lambda: np.array([group_force(ids) for ids in segments])), "N",
                                  "contact force on each bottom segment (x, y, z)"),
-        "force_wall_left": ((lambda: group_force(faces["wall_left"])), "N", "contact force on the left wall"),
-        "force_wall_right": ((lambda: group_force(faces["wall_right"])), "N", "contact force on the right wall"),
+        "force_wall_left": samplers.group_force(faces["wall_left"], "contact force on the left wall"),
+        "force_wall_right": samplers.group_force(faces["wall_right"], "contact force on the right wall"),
     }
-    ctx.add_samplers(samplers)
+    ctx.add_samplers(recorded)
 
     # ---- filling and settling ----------------------------------------------------------
     n_g = len(grains)
     t_fall = math.sqrt(2 * COMPACTION * float(centres[:, 2].max()) / GRAVITY)
     ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=0.15 + t_fall,
-                  until=lambda: yade.utils.kineticEnergy() < SETTLED_KE_PER_GRAIN * n_g)
+                  until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
     newton.damping = 0.0
     ctx.run_phase("relax", duration_s=0.05)
 
@@ -220,9 +212,7 @@ def main():
     duration = run["discharge_time_s"]
     n_snap = int(run["n_snapshots"])
     snap_times = [t_open + duration * k / max(n_snap - 1, 1) for k in range(1, n_snap)]
-    last_flow = dict(t=O.time, n=0)
     no_flow_stop = float(run.get("stop_after_no_flow_s", duration))
-    stop = dict(why="duration")
 
     # arch snapshots: when an outlet has let no grain out for arch_window_s, the grains
     # within ARCH_REGION_D large diameters of its edges are stored once per stop (the
@@ -257,33 +247,27 @@ def main():
                 armed[j] = False
                 arch_snapshot(j)
 
+    def rest_kind():
+        """A bed at rest is "jammed" when every outlet that still has grains over it has
+        at least ARCH_MIN_GRAINS there (arched), else "at rest" (the grains left lie
+        beside emptied outlets)."""
+        over = grains_over_outlets()
+        return "jammed" if all(n == 0 or n >= ARCH_MIN_GRAINS for n in over) and max(over) > 0 else "at rest"
+
+    # the discharge ends when every grain has left, when none has left for
+    # stop_after_no_flow_s, or when none has left for the arch window and the bed is at
+    # rest (kinetic energy per grain below JAM_KE_PER_GRAIN, ~3 mm/s rms).  Nothing drives
+    # the bed (no vibration, no moving wall); stopping at rest is the assumption that a bed
+    # at rest stays at rest.
+    stop = StopRule(outflow, emptied_fraction=1.0, blocked_window_s=no_flow_stop,
+                    at_rest=AtRest(JAM_KE_PER_GRAIN, after_no_exit_s=arch_window, name=rest_kind))
+
     def discharge_step():
         if snap_times and O.time >= snap_times[0]:
             snap_times.pop(0)
             snaps.append(snapshot())
         watch_arches()
-        if outflow.count > last_flow["n"]:
-            last_flow.update(t=O.time, n=outflow.count)
-        if not outflow.grain_ids:
-            stop["why"] = "empty"
-            return True
-        if O.time - last_flow["t"] > no_flow_stop:
-            stop["why"] = "no flow"
-            return True
-        # no exit for the arch window and the bed at rest (kinetic energy per grain below
-        # JAM_KE_PER_GRAIN, ~3 mm/s rms): "jammed" when every outlet that still has grains
-        # over it has at least ARCH_MIN_GRAINS there (arched), else "at rest" (the grains
-        # left lie beside emptied outlets).  Nothing drives the bed (no vibration, no moving
-        # wall); stopping here is the assumption that a bed at rest stays at rest.
-        if O.time - last_flow["t"] > arch_window:
-            ke = yade.utils.kineticEnergy()
-            if ke < JAM_KE_PER_GRAIN * len(outflow.grain_ids):
-                over = grains_over_outlets()
-                stop["why"] = "jammed" if all(n == 0 or n >= ARCH_MIN_GRAINS for n in over) and max(over) > 0 \
-                    else "at rest"
-                stop["kinetic_energy_J"] = float(ke)
-                return True
-        return False
+        return stop.until()
 
     reason = ctx.run_phase("discharge", duration_s=duration, until=discharge_step, min_duration_s=0.0)
     if len(snaps) < n_snap and outflow.grain_ids:
@@ -314,8 +298,9 @@ def main():
         fields[f"snapshot_{k}_positions_xz"] = io.Series(pos, "m", f"grain centres (x, z) in snapshot {k}")
         fields[f"snapshot_{k}_velocities_xz"] = io.Series(vel, "m/s", f"grain velocities (x, z) in snapshot {k}")
     ctx.finish(fields=fields, attrs=dict(outlet_open_time_s=t_open, bed_mass_kg=bed_mass,
-                                         n_grains_bed=int(len(ids0)), end_reason=reason, discharge_end=stop["why"],
-                                         discharge_end_kinetic_energy_J=stop.get("kinetic_energy_J", float("nan")),
+                                         n_grains_bed=int(len(ids0)), end_reason=reason,
+                                         discharge_end=DISCHARGE_END.get(stop.reason, stop.reason),
+                                         discharge_end_kinetic_energy_J=stop.kinetic_energy_J,
                                          discharge_end_time_s=float(O.time),
                                          timestep_fraction=O.dt / p.critical_timestep_s(),
                                          critical_timestep_s=p.critical_timestep_s(),

@@ -18,18 +18,20 @@ import math  # noqa: E402
 import numpy as np  # noqa: E402
 import yade  # noqa: E402
 from yade import utils  # noqa: E402
-from yade.wrapper import FrictMat, GlobalStiffnessTimeStepper, MatchMaker, NewtonIntegrator, PyRunner  # noqa: E402
+from yade.wrapper import FrictMat, MatchMaker, PyRunner  # noqa: E402
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
+from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.cylinder import (clip_to_sector, conical_silo, holed_tube, in_sector,  # noqa: E402
                                        mirror_planes, point_in_silo)
 from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
 from silolib.pouring import hertz_impact_overlap, inlet_column_height, place_clumps_in_column  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, engine_list  # noqa: E402
+from yade_scripts.common import samplers  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, engine_list, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
-GRAVITY = 9.81               # [m/s^2]
 GSTS_INTERVAL = 10           # steps between two time-step updates
 LATTICE_GAP = 1.03           # lattice spacing / largest clump dimension
 SETTLED_KE_PER_GRAIN = 2e-7  # [J] mean kinetic energy per clump below which the bed is settled
@@ -205,19 +207,17 @@ def main():
     # pouring starts with no sphere in the scene: YADE would then set a relative verletDist
     # to 0 for good, so it is given in metres (the same fraction of the member radius)
     vd = p.verlet_distance_over_radius
-    O.engines = engine_list("hertz_mindlin", gravity=(0, 0, -GRAVITY), hook_period=50,
-                            mindlin=mindlin, verlet_dist=vd * r_member if pouring else -vd)
     dt_rayleigh = materials.rayleigh_timestep(r_member, p.density_kg_m3, p.shear_modulus_Pa, p.poisson)
     # Hertz stiffness grows with overlap and two overlapping-member clumps touch through
     # several member pairs at once, so impacts during the fill need a smaller step than
     # the Rayleigh estimate: the step is adapted to the actual contact stiffnesses
     # (GlobalStiffnessTimeStepper) and capped at timestep_fraction x Rayleigh.
     dt_max = p.timestep_fraction * dt_rayleigh
+    O.engines = engine_list("hertz_mindlin", gravity=(0, 0, -GRAVITY), hook_period=50,
+                            mindlin=mindlin, verlet_dist=vd * r_member if pouring else -vd,
+                            timestepper=dict(timestepSafetyCoefficient=p.timestep_safety,
+                                             timeStepUpdateInterval=GSTS_INTERVAL, maxDt=dt_max, defaultDt=dt_max))
     O.dt = dt_max
-    k_newton = [i for i, e in enumerate(O.engines) if isinstance(e, NewtonIntegrator)][0]
-    O.engines = O.engines[:k_newton] + [GlobalStiffnessTimeStepper(
-        timestepSafetyCoefficient=p.timestep_safety, timeStepUpdateInterval=GSTS_INTERVAL, maxDt=dt_max,
-        defaultDt=dt_max, label="timestepper")] + O.engines[k_newton:]
     ctx.outflow = outflow = Outflow(grains, z_exit=-2.0 * p.clump_size_m)
     total_mass = n_clumps * yade_mass
     # the soft grains (G = 1 MPa) overlap much on impact: the guard's bound sits above the
@@ -245,9 +245,6 @@ def main():
                 s -= f[0] * nrm[0] + f[1] * nrm[1] + f[2] * nrm[2]
             out[k] = s / band_area[k]
         return out
-
-    def grains_in_silo():
-        return sum(1 for i in outflow.grain_ids if O.bodies[i] is not None and O.bodies[i].state.pos[2] > 0)
 
     slice_half = max(SLICE_HALF_WIDTH_M, 0.75 * p.clump_size_m)
     snaps = dict(t=[], offset=[0], pos=[], vel=[], ids=[], next=0.0)
@@ -319,8 +316,7 @@ def main():
             pour["mass"] += float(sum(O.bodies[i].state.mass for i in new))
             pour["t_last"] = O.time
         except Exception as e:   # stop the run; run_phase re-raises it
-            ctx.error = e
-            O.pause()
+            ctx.stop_with(e)
 
     if pouring:
         __main__._soybean_pour = pour_batch
@@ -329,9 +325,9 @@ def main():
 
     ctx.add_samplers({
         "poured_mass": (lambda: pour["mass"] if pouring else total_mass, "kg", "mass of clumps poured in so far"),
-        "discharged_mass": (lambda: outflow.mass, "kg", "mass of clumps that left through the outlet"),
-        "grains_in_silo": (grains_in_silo, "1", "clumps above the outlet plane"),
-        "kinetic_energy": (lambda: utils.kineticEnergy(), "J", "total kinetic energy"),
+        "discharged_mass": samplers.discharged_mass(outflow, "mass of clumps that left through the outlet"),
+        "grains_in_silo": samplers.grains_in_silo(outflow, "clumps above the outlet plane"),
+        "kinetic_energy": samplers.kinetic_energy(),
         "wall_pressure": (band_pressures, "Pa", "wall normal pressure per height band (-sum F.n / band area)"),
         "snapshot_count": (snapshot, "1", "central-slice snapshots taken so far"),
     })
@@ -341,9 +337,7 @@ def main():
     if pouring:
         t_fill = p.grain_mass_kg / p.pour_mass_rate_kg_s
         ctx.run_phase("fill", duration_s=1.25 * t_fill + 0.5, until=lambda: pour["n"] >= n_clumps)
-        for e in O.engines:
-            if e.label == "pour":
-                e.dead = True
+        labelled("pour").dead = True
         fill_complete = pour["n"] >= n_clumps
         if not grains:
             raise ValueError("pour_inlet_radius_m: no clump could be placed in the inlet column")
@@ -352,13 +346,13 @@ def main():
                              f"({pour['mass']:.3g} kg) in {O.time - pour['t0']:.3g} s (inlet blocked?)\n")
         n_g = len(grains)
         ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=POUR_SETTLE_MIN_S,
-                      until=lambda: utils.kineticEnergy() < SETTLED_KE_PER_GRAIN * n_g)
+                      until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
         for i in faces.get("feed_pipe", []):
             O.bodies.erase(i)
     else:
         n_g = len(grains)
         ctx.run_phase("settle", duration_s=run["lattice_settle_time_s"], min_duration_s=0.25,
-                      until=lambda: utils.kineticEnergy() < SETTLED_KE_PER_GRAIN * n_g)
+                      until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
     n_clumps = len(grains)
     yade_mass = O.bodies[grains[0]].state.mass
     ctx.run_phase("static", duration_s=run["static_time_s"])
@@ -380,19 +374,11 @@ def main():
     outflow.counting = True
     t_open = O.time
     snaps["next"] = O.time   # a snapshot right at the opening
-    last_flow = dict(t=O.time, m=0.0)
-
-    def discharge_over():
-        m = outflow.mass
-        if m > last_flow["m"] + 1e-12:
-            last_flow.update(t=O.time, m=m)
-        if m >= EMPTY_FRACTION * bed_mass:
-            return True
-        return O.time - last_flow["t"] > BLOCKED_WINDOW_S
-
-    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=discharge_over,
+    stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION,
+                    blocked_window_s=BLOCKED_WINDOW_S)
+    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=stop.until,
                            min_duration_s=0.05)
-    blocked = bool(reason == "condition" and outflow.mass < EMPTY_FRACTION * bed_mass)
+    blocked = bool(reason == "condition" and stop.reason == "blocked")
 
     # ---- output -----------------------------------------------------------------------------------
     id_index = {g: k for k, g in enumerate(grains)}

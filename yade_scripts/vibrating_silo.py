@@ -19,10 +19,12 @@ from yade.wrapper import HarmonicMotionEngine, ViscElMat  # noqa: E402
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
+from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import vibrating_panel_box  # noqa: E402
-from silolib.params.vibrating_silo import GRAVITY  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, group_force  # noqa: E402
+from yade_scripts.common import samplers  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.stopping import StopRule  # noqa: E402
 
 WALLS = ("xmin", "xmax", "ymin", "ymax")
 # inward unit direction of each wall and its phase sign: x walls move in while y walls move out
@@ -162,8 +164,7 @@ def main():
         d = snap.get()
         return d[d[:, 2] > 0.0]
 
-    def mass_in_silo():
-        return float(in_box()[:, 6].sum())
+    mass_in_silo = samplers.mass_in_silo(outflow, "mass of the grains above the bottom plane (z > 0)")
 
     def wall_shear_rate():
         """γ̇ = ∂v_x/∂x − ∂v_y/∂y from least-squares linear fits of the grain velocities."""
@@ -178,27 +179,23 @@ def main():
         d = in_box()
         return float((d[:, 2] + d[:, 7]).max()) if len(d) else 0.0
 
-    samplers = {
-        "mass_in_silo": (mass_in_silo, "kg", "mass of the grains above the bottom plane (z > 0)"),
-        "poured_mass": (lambda: ctx.poured_mass, "kg", "mass poured so far"),
-        "discharged_mass": (lambda: outflow.mass, "kg", "mass of grains that left through the orifice"),
-        "bottom_force": ((lambda: group_force(bottom_ids)), "N",
-                         "contact force on the bottom plate and the orifice lid (x, y, z)"),
-        "kinetic_energy": (lambda: yade.utils.kineticEnergy(), "J", "total kinetic energy"),
+    recorded = {
+        "mass_in_silo": mass_in_silo,
+        "poured_mass": ((lambda: ctx.poured_mass), "kg", "mass poured so far"),
+        "discharged_mass": samplers.discharged_mass(outflow, "mass of grains that left through the orifice"),
+        "bottom_force": samplers.group_force(bottom_ids, "contact force on the bottom plate and the orifice lid (x, y, z)"),
+        "kinetic_energy": samplers.kinetic_energy(),
         "wall_shear_rate": (wall_shear_rate, "1/s",
                             "dv_x/dx - dv_y/dy of linear fits to the grain velocities (pure shear rate)"),
         "column_top": (top_height, "m", "highest grain top"),
-        "max_overlap_ratio": (lambda: yade.utils.maxOverlapRatio() if len(O.interactions) else 0.0,
-                              "1", "largest overlap / radius"),
+        "max_overlap_ratio": samplers.max_overlap_ratio(),
     }
     for name, ids in panels.items():
-        samplers[f"force_panel_{name}"] = ((lambda ids=ids: group_force(ids)), "N",
-                                           f"contact force on panel {name} (x, y, z)")
+        recorded[f"force_panel_{name}"] = samplers.group_force(ids, f"contact force on panel {name} (x, y, z)")
     if vib:
-        samplers["panel_xmin_0_x"] = ((lambda i=panels["xmin_0"][0]: O.bodies[i].state.pos[0]), "m",
+        recorded["panel_xmin_0_x"] = ((lambda i=panels["xmin_0"][0]: O.bodies[i].state.pos[0]), "m",
                                       "x of one xmin_0 facet centre (wall motion check)")
-    ctx.poured_mass = 0.0
-    ctx.add_samplers(samplers)
+    ctx.add_samplers(recorded)
 
     # ---- pour in batches -------------------------------------------------------------------
     if p.vibrating and p.vibrate_during_fill:
@@ -230,7 +227,7 @@ def main():
         start_vibration()
     t_vib = O.time if not p.vibrate_during_fill else 0.0
     ctx.run_phase("vibrate" if p.vibrating else "rest", duration_s=p.orifice_open_time_s - O.time)
-    bed_mass = mass_in_silo()
+    bed_mass = mass_in_silo.fn()
     initial = in_box().copy()
 
     # ---- discharge -----------------------------------------------------------------------------
@@ -239,17 +236,10 @@ def main():
     bottom_ids[:] = faces["bottom"]
     outflow.counting = True
     t_open = O.time
-    last = dict(t=O.time, m=0.0)
-
-    def discharge_over():
-        m = outflow.mass
-        if m > last["m"] + 1e-15:
-            last.update(t=O.time, m=m)
-        return m >= EMPTY_FRACTION * bed_mass or O.time - last["t"] > BLOCKED_WINDOW_S
-
-    reason = ctx.run_phase("discharge", duration_s=p.max_discharge_time_s, until=discharge_over,
+    stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION, blocked_window_s=BLOCKED_WINDOW_S)
+    reason = ctx.run_phase("discharge", duration_s=p.max_discharge_time_s, until=stop.until,
                            min_duration_s=0.05)
-    blocked = reason == "condition" and outflow.mass < EMPTY_FRACTION * bed_mass
+    blocked = reason == "condition" and stop.reason == "blocked"
 
     # ---- output ----------------------------------------------------------------------------------
     final = in_box()
