@@ -382,9 +382,14 @@ def main():
 
     # ---- output -----------------------------------------------------------------------------------
     id_index = {g: k for k, g in enumerate(grains)}
+    # the scene's own list, not the outflow's: the grain-balance test counts them independently
+    remaining = [i for i in grains if O.bodies[i] is not None]   # in the silo or falling below the outlet
     snap_ids = np.array(snaps["ids"], int)
     fields = {
         "initial_positions": io.Series(pos0, "m", "clump centres when the outlet opened"),
+        "final_positions": io.Series(np.array([tuple(O.bodies[i].state.pos) for i in remaining]).reshape(-1, 3), "m",
+                                     "centres of the clumps still in the scene at the end (in the silo, or "
+                                     "below the outlet plane and not yet removed)"),
         "exit_time": io.Series(np.array(outflow.exit_time), "s", "time each discharged clump left"),
         "exit_mass": io.Series(np.array(outflow.exit_mass), "kg", "mass of each discharged clump"),
         "band_edges": io.Series(edges, "m", "edges of the wall-pressure height bands (from the outlet plane)"),

@@ -13,16 +13,25 @@ and gives ``rule.until`` to the run loop::
 The run loop calls ``until`` every hook period once the phase's ``min_duration_s`` has
 passed (``RunContext.tick``, after the outflow scan and the recorder).  Settling phases
 use :class:`AtRest` alone: ``until=AtRest(ke_per_grain_J, n_grains)``.
+
+YADE is read only through :func:`_sim_time` and :func:`_kinetic_energy` (imported when
+called), so the rule itself is plain Python, tested without YADE (tests/test_stopping.py).
 """
 from __future__ import annotations
 
 import math
 
-import yade
+
+def _sim_time() -> float:
+    """Simulated time [s] of the running scene."""
+    import yade
+    return yade.wrapper.Omega().time
 
 
-def _omega():
-    return yade.wrapper.Omega()
+def _kinetic_energy() -> float:
+    """Total kinetic energy [J] of the scene."""
+    import yade
+    return yade.utils.kineticEnergy()
 
 
 def _check_positive(name, value):
@@ -57,7 +66,7 @@ class AtRest:
         self.kinetic_energy_J = math.nan
 
     def check(self, n_grains: int) -> bool:
-        ke = yade.utils.kineticEnergy()
+        ke = _kinetic_energy()
         self.kinetic_energy_J = float(ke)
         return ke < self.ke_per_grain_J * n_grains
 
@@ -104,8 +113,7 @@ class StopRule:
         self.emptied_fraction = emptied_fraction
         self.blocked_window_s = blocked_window_s
         self.at_rest = at_rest
-        O = _omega()
-        self.last_exit_time_s = O.time      # the outlet opened: no exit yet
+        self.last_exit_time_s = _sim_time()   # the outlet opened: no exit yet
         self._n_seen = outflow.count
         self.reason = None
         self.stop_time_s = math.nan
@@ -113,20 +121,20 @@ class StopRule:
 
     def _stop(self, reason: str) -> bool:
         self.reason = reason
-        self.stop_time_s = _omega().time
+        self.stop_time_s = _sim_time()
         return True
 
     def until(self) -> bool:
         """True when the discharge is over (and ``reason`` set)."""
-        O = _omega()
+        now = _sim_time()
         out = self.outflow
         if out.count > self._n_seen:
             self._n_seen = out.count
-            self.last_exit_time_s = O.time
+            self.last_exit_time_s = now
         f = self.emptied_fraction
         if f is not None and (not out.grain_ids if f == 1.0 else out.mass >= f * self.bed_mass_kg):
             return self._stop("emptied")
-        quiet = O.time - self.last_exit_time_s
+        quiet = now - self.last_exit_time_s
         if self.blocked_window_s is not None and quiet > self.blocked_window_s:
             return self._stop("blocked")
         rest = self.at_rest
