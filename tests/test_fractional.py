@@ -264,8 +264,14 @@ def test_solve_oscillator_rejects_bad_input(kwargs, name):
 
 
 def test_solve_oscillator_accepts_numpy_scalars():
+    """NumPy scalars give the solution of the same Python numbers (all four are exact
+    in every type used), to rounding."""
     t, h = F.solve_oscillator(np.float32(0.5), np.int64(2), np.int32(20), np.float64(2.0))
-    assert h.shape == (21,)
+    t_ref, h_ref = F.solve_oscillator(0.5, 2.0, 20, 2.0)
+    assert t.shape == h.shape == (21,)
+    np.testing.assert_allclose(t, t_ref, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(h, h_ref, rtol=1e-12, atol=1e-15)
+    assert h[0] == 1.0 and h[-1] == 0.0 and np.all(np.isfinite(h))
 
 
 def test_discrete_residual_validation():

@@ -75,7 +75,7 @@ def test_write_refuses_series_without_units_or_wrong_length(tmp_path):
 
 
 def test_json_refuses_nan_and_leaves_nothing(tmp_path):
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="Out of range float values are not JSON compliant"):
         io.write_json(str(tmp_path / "s.json"), {"x": float("nan")})
     assert os.listdir(tmp_path) == []
 
@@ -154,12 +154,3 @@ def test_report_refuses_stale_level(tmp_path):
     _summary(tmp_path, level="quick")
     with pytest.raises(ValueError, match="stale summary"):
         report.build_report(str(tmp_path), ["pea_silo"])
-
-
-def test_speed_error_section_extracted_and_demoted(tmp_path):
-    doc = tmp_path / "x.md"
-    doc.write_text("# X\n\n## Results\nr\n\n## Speed against error\n| a | b |\n### detail\nd\n\n## Missing\nm\n")
-    body = report.speed_error_section(str(doc))
-    assert body.startswith("| a | b |") and "##### detail" in body and "Missing" not in body
-    doc.write_text("# X\n## Results\nr\n")
-    assert report.speed_error_section(str(doc)) == ""

@@ -1,12 +1,14 @@
 """Reliability (issue 9): repeated kill -9 at random moments, a sweep resumed after the
 driver was killed, the blow-up guard on scenes with one defect each (wall gap, too
-large a step, overlapping grains), and the grain balance of every scenario's run file.
+large a step, overlapping grains), the grain balance of every scenario's run file
+against independent counts, the bottom share at half the step, and the energy budget
+of the Hertz-Mindlin law.
 
-Real YADE processes, one at a time; measured wall times on the shared 2-core machine
-(other jobs running): scenes (tests/yade_guard_scene.py) 2-5 s each, crash 43 s,
-resume 55 s, balance 10-20 s per scenario, half step 34 s (about 3 min in all).
+Real YADE processes, one at a time; wall times on the shared 2-core machine
+(docs/RELIABILITY.md, "Tests and their cost"): about 2-3 min in all.
 """
 import glob
+import json
 import os
 import random
 import re
@@ -24,6 +26,7 @@ from silolib.params import params_for_level
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAUNCHER = os.path.join(REPO, "yade_scripts", "yade_noserver")
 SCENE = os.path.join(REPO, "tests", "yade_guard_scene.py")
+ENERGY_SCENE = os.path.join(REPO, "tests", "yade_energy_scene.py")
 SCENARIOS = ("pea_silo", "soybean_silo", "silo_bottoms_2d", "vibrating_silo")
 # the cheapest smoke run (6-7 CPU s; phases pour_0, pour_1, rest, discharge)
 CRASH_SCENARIO = "vibrating_silo"
@@ -184,7 +187,10 @@ def test_driver_sweep_resumes_after_kill(tmp_path):
             done = [f for f in glob.glob(str(run_dir / "*.h5")) if io.is_complete(f, s)]
             time.sleep(0.2)
     finally:
-        os.killpg(drv.pid, signal.SIGKILL)
+        try:
+            os.killpg(drv.pid, signal.SIGKILL)
+        except ProcessLookupError:   # the driver ended on its own (the assertion above says why)
+            pass
         drv.wait()
     assert len(done) == 1, done
     first = done[0]
@@ -272,19 +278,51 @@ def test_lost_grain_refused_unregistered_flagged(tmp_path):
 # silo_bottoms_2d: checked on the three files of test_driver_sweep_resumes_after_kill;
 # pea_silo: in tests/test_yade_spine.py::test_smoke_run_complete_and_no_listener.
 
+def independent_counts(rec, scenario):
+    """(created, in scene, discharged) of a run file counted without Outflow's
+    bookkeeping: created from the run's parameters, in scene from the stored final
+    positions, discharged from the stored exit log."""
+    f, a = rec.fields, rec.attrs
+    discharged = len(f["exit_mass"].data)
+    if scenario == "soybean_silo":
+        # the planned clump count (params, the clump template's mass) was poured in full,
+        # and every clump was in the scene when the outlet opened
+        planned = int(round(a["sector_fraction"] * rec.params["grain_mass_kg"] / a["clump_mass_template_kg"]))
+        assert a["fill_complete"] is True
+        assert len(f["initial_positions"].data) == a["n_clumps"] == planned
+        # final_positions: every clump still in the scene (in the silo or falling below it)
+        return planned, len(f["final_positions"].data), discharged
+    # vibrating_silo: the n_grains of the parameters, all in the box at the end of the pour
+    # and at the opening; final_positions keeps the grains above the bottom plane only
+    n = rec.params["n_grains"]
+    assert len(f["fill_positions"].data) == len(f["initial_positions"].data) == n
+    return n, len(f["final_positions"].data), discharged
+
+
 @pytest.mark.parametrize("scenario", [
     "soybean_silo",
     "vibrating_silo",
 ])
 def test_every_scenario_records_a_closed_grain_balance(tmp_path, scenario):
+    """The stored grain balance agrees with counts made without it, and those close on
+    their own: created = in scene + discharged (nothing is removed on purpose or leaves
+    before the opening in these two scenes)."""
     res = subprocess.run(["nice", "-n", "10", LAUNCHER, "-n", "-x", script(scenario), "--level", "smoke",
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300, env=_env(), cwd=REPO)
     assert res.returncode == 0, res.stderr[-2000:]
     (path,) = glob.glob(str(tmp_path / scenario / "runs" / "*.h5"))
     rec = io.read_run(path, scenario=scenario)
     bal = rec.attrs["grain_balance"]
-    if scenario == "vibrating_silo":   # independent of the bookkeeping: what the scene poured
-        assert bal["in_scene"] + bal["discharged"] + bal["removed"] + bal["left_uncounted"] == rec.params["n_grains"]
+    created, in_scene, discharged = independent_counts(rec, scenario)
+    assert discharged > 0 and bal["removed"] == bal["left_uncounted"] == 0, bal
+    assert bal["created"] == created and bal["discharged"] == discharged, bal
+    if scenario == "soybean_silo":
+        assert bal["in_scene"] == in_scene and created == in_scene + discharged, bal
+    else:
+        # grains below the bottom plane, still falling to the exit level, are in the scene
+        # but not in final_positions: a handful (5-6 in the smoke runs) at most 10 % of all
+        assert 0 <= bal["in_scene"] - in_scene <= 0.1 * created, (bal, in_scene)
+        assert created == bal["in_scene"] + discharged, bal
     assert_grain_balance(rec)
 
 
@@ -318,3 +356,27 @@ def test_static_bottom_share_unchanged_at_half_timestep(tmp_path, scenario, tol)
     assert b["dt_mean"] == pytest.approx(a["dt_mean"] / 2, rel=0.02)   # the step really was halved
     assert 0.3 < a["static"] < 1.2                                    # a force share, not noise
     assert b["static"] == pytest.approx(a["static"], rel=tol)
+
+
+# ---- 6. energy budget of the Hertz-Mindlin law ------------------------------------------
+
+def energy_residual(case, dt_fraction):
+    res = subprocess.run(["nice", "-n", "10", LAUNCHER, "-n", "-x", ENERGY_SCENE, case, str(dt_fraction)],
+                         capture_output=True, text=True, timeout=180, env=_env(), cwd=REPO)
+    assert res.returncode == 0, res.stderr[-2000:]
+    (line,) = [ln for ln in res.stdout.splitlines() if ln.startswith("ENERGY ")]
+    return json.loads(line[len("ENERGY "):])
+
+
+def test_hertz_mindlin_energy_residual_is_first_order_in_the_step():
+    """One sphere dropped 50 mm on a facet (tests/yade_energy_scene.py bounce): the
+    budget gravity work + kinetic + elastic + dissipated does not close, the law's
+    dissipation overcounts (residual > 0), and the residual halves when the step halves
+    (first order in the step; measured +14.0 % at 0.25 and +6.5 % at 0.125 of the
+    Rayleigh step, docs/RELIABILITY.md).  Bounds: the residual at 0.25 within
+    5-25 %, the ratio of the two within 0.35-0.65 (first order: 0.5)."""
+    coarse, fine = energy_residual("bounce", 0.25), energy_residual("bounce", 0.125)
+    assert fine["n_steps"] == pytest.approx(2 * coarse["n_steps"], rel=1e-3)   # the step really halved
+    assert coarse["terms"]["gravWork"] < 0 and coarse["terms"]["normDampDissip"] > 0
+    assert 0.05 < coarse["residual_rel"] < 0.25, coarse
+    assert 0.35 < fine["residual_rel"] / coarse["residual_rel"] < 0.65, (coarse["residual_rel"], fine["residual_rel"])

@@ -1,4 +1,5 @@
 """silolib without YADE: parameters, tables, geometry, particles, materials."""
+import dataclasses
 import math
 
 import numpy as np
@@ -51,14 +52,31 @@ def test_parameter_added_later_keeps_old_state_ids():
         New(b=45.0)
 
 
-def test_state_id_ignores_run_settings():
+def test_state_id_ignores_run_settings(monkeypatch):
+    """The identity is that of the physics values alone: the same physics reached through
+    another level has the same state_id (the level name is not hashed), the level's run
+    settings (durations, record period) do not enter it, and one physics value does."""
     _, levels = scenario_params("pea_silo")
-    for level in ("smoke", "quick", "full"):
-        p = params_for_level("pea_silo", level)
-        # the identity is that of the physics values alone: not the level name, not run lengths
-        assert p.state_id == PeaSiloParams(**levels[level]["params"]).state_id
+    smoke = params_for_level("pea_silo", "smoke")
     assert "level" not in PeaSiloParams.field_names()
-    RunSettings(level="smoke", record_period_s=0.5)  # settings live apart: nothing to hash
+    # the smoke physics reached from the quick level (a table row setting every field)
+    row = {k: str(v) for k, v in smoke.as_dict().items()}
+    via_quick = params_for_level("pea_silo", "quick", row)
+    assert via_quick.as_dict() == smoke.as_dict()
+    assert via_quick.state_id == smoke.state_id
+    assert params_for_level("pea_silo", "quick").state_id != smoke.state_id     # quick's own physics differs
+    # every run setting of the level changed, and a record period given: the id stays
+    run = levels["smoke"]["run"]
+    changed = {k: (10 * v if isinstance(v, (int, float)) and not isinstance(v, bool) else v) for k, v in run.items()}
+    changed["record_period_s"] = 0.5
+    assert run and all(changed[k] != v for k, v in run.items())
+    monkeypatch.setitem(levels["smoke"], "run", changed)
+    assert params_for_level("pea_silo", "smoke").state_id == smoke.state_id
+    # ... while one physics value changes it
+    monkeypatch.setitem(levels["smoke"], "params", dict(levels["smoke"]["params"], seed=smoke.seed + 1))
+    assert params_for_level("pea_silo", "smoke").state_id != smoke.state_id
+    # the run's settings are a separate object sharing no field with the physics
+    assert not {f.name for f in dataclasses.fields(RunSettings)} & set(PeaSiloParams.field_names())
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -274,7 +292,15 @@ def test_soybean_clump_dimensions():
 
 # ---- materials ------------------------------------------------------------------------------
 def test_restitution_damping_round_trip():
+    # independent values: zeta = -ln e / sqrt(pi^2 + ln^2 e), evaluated by hand
+    # (e = 0.5: 0.693147 / 3.217150 = 0.21545; e = 0.9: 0.105361 / 3.143361 = 0.033518)
+    assert materials.damping_ratio_from_restitution(0.5) == pytest.approx(0.2155, abs=1e-4)
+    assert materials.damping_ratio_from_restitution(0.9) == pytest.approx(0.03352, abs=1e-5)
+    assert materials.damping_ratio_from_restitution(1.0) == 0.0
     kn, m = 3e4, 2e-4
+    # a dashpot of damping ratio 0.21545 restitutes e = exp(-zeta pi / sqrt(1 - zeta^2)) = 0.5
+    assert materials.restitution_from_damping(2 * 0.21545 * math.sqrt(m * kn), kn, m) == pytest.approx(0.5, rel=1e-4)
+    assert materials.restitution_from_damping(2.0 * math.sqrt(m * kn), kn, m) == 0.0     # critically damped
     for e in (0.1, 0.4, 0.9, 1.0):
         cn = materials.dashpot_from_restitution(e, kn, m)
         assert materials.restitution_from_damping(cn, kn, m) == pytest.approx(e, rel=1e-12)
