@@ -123,7 +123,7 @@ def test_batch_misspelt_column_fails(tmp_path):
     (["--set", "restitution_grain=1.5"], "restitution_grain: must be <= 1"),
     (["--set", "outlet_widht_m=0.04"], "unknown parameter(s) 'outlet_widht_m'"),
     (["--set", "capillary_model=Willet"], "capillary_model: must be one of"),
-    (["--level", "medium"], "level: must be one of"),
+    (["--level", "medium"], "level: pea_silo has no level 'medium'"),
 ])
 def test_bad_input_through_yade_entry_point(tmp_path, args, msg):
     res = run_yade(args, tmp_path, timeout=120)

@@ -141,7 +141,8 @@ def main():
         "max_overlap_ratio": samplers.max_overlap_ratio(),
     }
     for name, ids in walls.items():
-        recorded[f"force_{name}"] = samplers.group_force(ids, f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
+        recorded[f"force_{name}"] = samplers.group_force(
+            ids, f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
     if law == "capillary":
         capillary_law = labelled("capillaryLaw")
         recorded["liquid_bridges"] = ((lambda: float(capillary_law.NLiqBridg)), "1", "number of liquid bridges")

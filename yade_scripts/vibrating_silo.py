@@ -183,7 +183,8 @@ def main():
         "mass_in_silo": mass_in_silo,
         "poured_mass": ((lambda: ctx.poured_mass), "kg", "mass poured so far"),
         "discharged_mass": samplers.discharged_mass(outflow, "mass of grains that left through the orifice"),
-        "bottom_force": samplers.group_force(bottom_ids, "contact force on the bottom plate and the orifice lid (x, y, z)"),
+        "bottom_force": samplers.group_force(bottom_ids,
+                                             "contact force on the bottom plate and the orifice lid (x, y, z)"),
         "kinetic_energy": samplers.kinetic_energy(),
         "wall_shear_rate": (wall_shear_rate, "1/s",
                             "dv_x/dx - dv_y/dy of linear fits to the grain velocities (pure shear rate)"),
@@ -236,7 +237,8 @@ def main():
     bottom_ids[:] = faces["bottom"]
     outflow.counting = True
     t_open = O.time
-    stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION, blocked_window_s=BLOCKED_WINDOW_S)
+    stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION,
+                    blocked_window_s=BLOCKED_WINDOW_S)
     reason = ctx.run_phase("discharge", duration_s=p.max_discharge_time_s, until=stop.until,
                            min_duration_s=0.05)
     blocked = reason == "condition" and stop.reason == "blocked"
