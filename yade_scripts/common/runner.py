@@ -48,6 +48,10 @@ class GrainBalanceError(BlowUp):
     """Grains vanished from the scene without being counted (created > accounted for)."""
 
 
+class RunCut(Exception):
+    """A phase was cut by ``--max-steps`` (testing only): the run stops there, no run file."""
+
+
 class SkipRun(Exception):
     """The run's file is already complete and --force was not given."""
 
@@ -69,7 +73,7 @@ def software_versions() -> dict:
 
 def _parse_cli(argv):
     ap = argparse.ArgumentParser(prog="yade -n -x <scenario>.py", add_help=True)
-    ap.add_argument("--level", default=None, help="smoke|quick|full (default: the table row's "
+    ap.add_argument("--level", default=None, help="smoke|quick|reference|full (default: the table row's "
                     "'level' column, else $SILO_LEVEL, else quick)")
     ap.add_argument("--out", default=os.environ.get("SILO_OUT", os.path.join(REPO_ROOT, "results")))
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -77,7 +81,8 @@ def _parse_cli(argv):
     ap.add_argument("--force", action="store_true", default=os.environ.get("SILO_FORCE") == "1",
                     help="rerun even if the run file is complete")
     ap.add_argument("--max-steps", type=int, default=int(os.environ.get("SILO_MAX_STEPS", "0")),
-                    help="testing only: stop each phase after this many steps (run marked incomplete)")
+                    help="testing only: stop the run at the end of the first phase that reaches this many "
+                         "steps (no run file is written)")
     return ap.parse_args(argv)
 
 
@@ -282,6 +287,9 @@ class RunContext:
         if O.trackEnergy:
             entry["energy_J"] = self.energy_terms()
         self.phase_log.append(entry)
+        if self.truncated:
+            raise RunCut(f"phase {name!r} cut after {self.max_steps} steps by --max-steps (a test of the "
+                         f"start only): the run stops here, no run file is written")
         return self.phase_log[-1]["reason"]
 
     def energy_terms(self) -> dict:
@@ -520,6 +528,8 @@ def main_guard(fn):
     """Run a scenario's main(): errors become one line on stderr and exit status 2."""
     try:
         fn()
+    except RunCut as e:
+        sys.stderr.write(f"[run cut] {e}\n")
     except (ValueError, BlowUp, io.RunFileError) as e:
         sys.stderr.write(f"error: {e}\n")
         sys.stderr.flush()
