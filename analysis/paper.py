@@ -35,7 +35,7 @@ MAX_PLAIN_RELATIVE_TOLERANCE = 0.25
 ROW_KEYS = ("quantity", "paper", "ours", "difference", "tolerance", "verdict")
 
 
-def _finite(x):
+def finite_number(x):
     """float(x) if x is a finite real number, else None."""
     if x is None or isinstance(x, (bool, str)):
         return None
@@ -116,7 +116,7 @@ class PaperValue:
         return f"{self.value:g}{unc}{unit} ({self.source})"
 
     def verdict(self, ours) -> str:
-        v = _finite(ours)
+        v = finite_number(ours)
         if v is None:
             return NOT_REPRODUCED
         return REPRODUCED if abs(v - self.value) <= self.band * (1 + 1e-12) else NOT_REPRODUCED
@@ -146,7 +146,7 @@ class PaperRange:
         return f"{self.lo:g}–{self.hi:g}{unit} ({self.source})"
 
     def verdict(self, ours) -> str:
-        v = _finite(ours)
+        v = finite_number(ours)
         if v is None:
             return NOT_REPRODUCED
         return REPRODUCED if self.lo <= v <= self.hi else NOT_REPRODUCED
@@ -190,7 +190,7 @@ def check_paper_table(paper: dict, where: str) -> dict:
 
 
 def _round(x, digits=4):
-    v = _finite(x)
+    v = finite_number(x)
     if v is None:
         return x
     return float(f"{v:.{digits}g}")
@@ -225,7 +225,7 @@ def row(quantity: str, paper, ours, *, headline: str = "", ours_text: str | None
             diff = None
         else:
             measured = paper.verdict(ours)
-            v = _finite(ours)
+            v = finite_number(ours)
             if isinstance(paper, PaperValue):
                 diff = None if v is None else _round(v - paper.value)
             else:

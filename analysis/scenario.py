@@ -129,4 +129,4 @@ def run_basics(run) -> dict:
 
 def headline_numbers(mod, case: dict) -> dict:
     """The headline keys of one case, as finite floats or None."""
-    return {h.key: paper_mod._finite(case.get(h.key)) for h in mod.HEADLINES}
+    return {h.key: paper_mod.finite_number(case.get(h.key)) for h in mod.HEADLINES}

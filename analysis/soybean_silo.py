@@ -499,7 +499,7 @@ def case_rows(c: dict) -> list:
     regime = PAPER[f"regime_{k}"]
     expected = "funnel" if tube else "mass"
     mfi = c["mfi_mean"]
-    mfi_text = f"{mfi:.3g}" if P._finite(mfi) is not None else "nan"
+    mfi_text = f"{mfi:.3g}" if P.finite_number(mfi) is not None else "nan"
     discharge_rows.append(P.row(f"flow regime (mean MFI {mfi_text}), {name}", regime, None,
                                 headline=f"flow_regime_{k}", ours_text=c["flow_regime"],
                                 holds=None if c["flow_regime"] == "undetermined" else c["flow_regime"] == expected))

@@ -25,24 +25,14 @@ size of the seed-to-seed scatter do not measure a setting's error.
 """
 from __future__ import annotations
 
-import math
 import os
 
 import numpy as np
 
 from analysis import io, scenario as api
+from analysis.paper import finite_number as _number
 from silolib.params import params_for_level
 from silolib.tables import read_sweep_table, sweep_table
-
-def _number(x):
-    """float(x) if x is a finite real number, else None."""
-    if x is None or isinstance(x, (bool, str)):
-        return None
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
 
 
 # ---- one run -> headline numbers ---------------------------------------------------------

@@ -107,9 +107,11 @@ def test_flow_stopped():
 
 
 # ---- report ----------------------------------------------------------------------------------
-def _summary(tmp_path, folder="pea_silo", **over):
+def _summary(tmp_path, folder="pea_silo", with_run=True, **over):
     d = tmp_path / folder
     d.mkdir(exist_ok=True)
+    if with_run:   # a summary stands for the stored runs: one smoke run of the scenario
+        io.write_run(str(d / "runs" / "a.h5"), _record())
     s = dict(scenario=folder, level="smoke", figures=[],
              report=[dict(quantity="T_d [s]", paper="0.88 ± 0.04", ours=0.9, difference="+2 %",
                           tolerance="10 %", verdict="reproduced")])
@@ -122,7 +124,15 @@ def test_report_builds_and_counts(tmp_path):
     md, html = report.build_report(str(tmp_path), ["pea_silo"])
     text = open(md).read()
     assert "**1 of 1**" in text and "0.88 ± 0.04" in text
-    assert "<table>" in open(html).read()
+    page = open(html).read()
+    assert "<table>" in page and "<b>1 of 1</b>" in page and "**" not in page
+    assert "Verdicts at a glance" in text
+
+
+def test_report_refuses_a_summary_without_runs(tmp_path):
+    _summary(tmp_path, with_run=False)
+    with pytest.raises(ValueError, match="without any completed run file"):
+        report.build_report(str(tmp_path), ["pea_silo"])
 
 
 @pytest.mark.parametrize("over, msg", [
@@ -149,8 +159,6 @@ def test_report_refuses_incomplete_summary(tmp_path):
 
 
 def test_report_refuses_stale_level(tmp_path):
-    (tmp_path / "pea_silo" / "runs").mkdir(parents=True)
-    io.write_run(str(tmp_path / "pea_silo" / "runs" / "a.h5"), _record())
     _summary(tmp_path, level="quick")
     with pytest.raises(ValueError, match="stale summary"):
         report.build_report(str(tmp_path), ["pea_silo"])

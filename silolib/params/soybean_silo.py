@@ -36,7 +36,7 @@ from .base import ScenarioParams, param
 
 SOLID_FRACTION_ESTIMATE = 0.60   # settled packing of near-spherical clumps (fit check only)
 INLET_FILL_FRACTION = 0.20       # solid fraction the random placement reaches in a refilled inlet column
-                                 # (tests/test_geometry_cylinder.py measures 0.2-0.25 at s = 1 and 3)
+                                 # (tests/test_pouring.py measures 0.2-0.25 at s = 1 and 3)
 INLET_FILL_FRACTION_SECTOR = 0.18   # the same in a sector's column, which keeps its clumps off the
                                     # mirror planes (measured 0.196 at s = 3, 0.247 at s = 2.5)
 POUR_GAP_FRACTION = 0.05         # clearance between placed member spheres / member radius
