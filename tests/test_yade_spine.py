@@ -157,48 +157,32 @@ def test_driver_refuses_unknown_scenario_and_bad_table_before_running(tmp_path):
     assert drv.returncode != 0 and "unknown scenario" in drv.stderr
 
 
-def test_driver_starts_the_longest_scenarios_first_and_keeps_table_order(tmp_path, monkeypatch):
-    """Quick jobs are started soybean, vibrating, 2D, pea (START_ORDER), each scenario's rows
-    in table order, whatever order the scenarios were asked in; run_jobs is driven with fake
+def test_driver_starts_the_longest_runs_first_by_measured_cost(tmp_path, monkeypatch):
+    """Quick jobs start longest measured cost first (docs/costs.json), table order among
+    equal costs, whatever order the scenarios were asked in; run_jobs is driven with fake
     processes (no YADE run is started here)."""
     from types import SimpleNamespace as NS
     from yade_scripts import driver
-    jobs = driver.plan_jobs(["pea_silo", "silo_bottoms_2d", "vibrating_silo", "soybean_silo"], "quick",
-                            str(tmp_path), force=False)
+    jobs = driver.attach_estimates(driver.plan_jobs(["pea_silo", "silo_bottoms_2d", "vibrating_silo",
+                                                     "soybean_silo"], "quick", str(tmp_path), force=False))
+    assert all(j.estimate_s is not None for j in jobs)
     started = []
 
     def fake_start(job, force):
         started.append(job)
-        job.proc, job._logf, job.t_start = NS(poll=lambda: 0), NS(close=lambda: None), 0.0
+        job.proc, job._logf, job.t_start = NS(poll=lambda: 0), NS(close=lambda: None), driver.time.time()
 
     monkeypatch.setattr(driver, "start_job", fake_start)
     monkeypatch.setattr(driver.io, "is_complete", lambda path, scenario: True)
     monkeypatch.setattr(driver.time, "sleep", lambda s: None)
     assert driver.run_jobs(jobs, 2, False, progress_s=1e9) == []
-    ordered = started
-    assert len(ordered) == len(jobs)
-    scen = [j.scenario for j in ordered]
-    assert scen == sorted(scen, key=driver.START_ORDER.index)
-    assert scen[0] == "soybean_silo" and scen[-1] == "pea_silo"
-    for s in set(scen):
-        lines = [j.line for j in ordered if j.scenario == s]
-        assert lines == sorted(lines)
-    assert driver.start_rank(driver.Job("other", "quick", None, 0, jobs[0].params, str(tmp_path))) == \
-        len(driver.START_ORDER)
-
-
-def test_driver_eta_per_scenario_and_untimed_runs_named():
-    """The overall ETA uses each scenario's own finished runs; a scenario without one is
-    named, not guessed (known answer on fake jobs)."""
-    from types import SimpleNamespace as NS
-    from yade_scripts import driver
-    assert driver.eta_text([], [], {}, 2, 0.0) == "ETA: after the first run finishes"
-    todo = [NS(scenario="pea_silo"), NS(scenario="pea_silo"), NS(scenario="vibrating_silo")]
-    running = [NS(scenario="soybean_silo", t_start=100.0)]
-    text = driver.eta_text(todo, running, {"pea_silo": [10.0, 30.0], "soybean_silo": [500.0]}, 2, now=300.0)
-    # (2 x 20 s of pea + 300 s left of the running soybean run) / 2 cores = 170 s
-    assert text.startswith("ETA ~170 s + 1 vibrating_silo run(s) not yet timed")
-    assert "pea_silo 20 s" in text and "soybean_silo 500 s" in text
+    est = [j.estimate_s for j in started]
+    assert len(started) == len(jobs) and est == sorted(est, reverse=True)
+    for s in {j.scenario for j in started}:       # equal costs keep the table order
+        same = [j for j in started if j.scenario == s]
+        for a, b in zip(same, same[1:]):
+            if a.estimate_s == b.estimate_s:
+                assert a.line < b.line
 
 
 @pytest.fixture(scope="module")
