@@ -331,6 +331,81 @@ def fit_beverloo(orifice_diameter, flow_rate, bulk_density: float, grain_diamete
                        float(np.sqrt(np.mean(rel ** 2))))
 
 
+BEVERLOO_FIXED_K = 1.5   # the customary k of spheres (Beverloo et al. 1961; Nedderman 1992: 1.4-1.6)
+
+
+@dataclass(frozen=True)
+class BeverlooFixedK:
+    """C of Beverloo's law with k held fixed, its standard error, and the fit quality."""
+
+    C: float
+    C_se: float
+    k: float
+    n_points: int
+    rms_relative_residual: float
+
+
+def fit_beverloo_fixed_k(orifice_diameter, flow_rate, bulk_density: float, grain_diameter: float,
+                         k: float = BEVERLOO_FIXED_K, g: float = GRAVITY) -> BeverlooFixedK:
+    """C of W = C ρ_B √g (D − k d)^{5/2} with ``k`` fixed [1], weighted by relative errors.
+
+    With x_i = ρ_B √g (D_i − k d)^{5/2} the model is W = C x: the relative-error least
+    squares give C = Σ(x/W) / Σ(x/W)² and se(C) from the residual variance with n − 1
+    degrees of freedom.  Needs ≥ 2 orifices, each larger than k d.
+    """
+    if not (isinstance(k, (int, float)) and math.isfinite(k) and k > 0):
+        raise ValueError(f"k: the fixed Beverloo k must be > 0, got {k!r}")
+    D = _arr("orifice_diameter", orifice_diameter)
+    W = _arr("flow_rate", flow_rate)
+    if D.shape != W.shape:
+        raise ValueError("flow_rate: must have the length of orifice_diameter")
+    if len(D) < 2:
+        raise ValueError("orifice_diameter: need at least 2 orifices for C and its standard error")
+    if np.any(W <= 0):
+        raise ValueError("flow_rate: must be > 0 kg/s")
+    if np.any(D <= k * grain_diameter):
+        raise ValueError(f"orifice_diameter: every orifice must exceed k d = {k * grain_diameter:.4g} m")
+    x = bulk_density * math.sqrt(g) * (D - k * grain_diameter) ** 2.5
+    u = x / W                                   # W/W = 1 = C u + relative error
+    C = float(np.sum(u) / np.sum(u ** 2))
+    rel = 1.0 - C * u
+    s2 = float(np.sum(rel ** 2)) / (len(D) - 1)
+    return BeverlooFixedK(C, float(math.sqrt(s2 / np.sum(u ** 2))), float(k), len(D),
+                          float(np.sqrt(np.mean(rel ** 2))))
+
+
+def beverloo_confidence_region(orifice_diameter, flow_rate, bulk_density: float, grain_diameter: float,
+                               fit: BeverlooFit, level: float = 0.95, n_grid: int = 121,
+                               span_se: float = 4.0, g: float = GRAVITY):
+    """The joint (C, k) confidence region of a free Beverloo fit: the set where the
+    relative residual sum of squares S(C, k) ≤ S_min (1 + p/(n − p) F_{p, n−p}(level))
+    (Beale 1960; Draper & Smith, Applied Regression Analysis, Sec. 24), p = 2.
+
+    Returns (C grid [1], k grid [1], S/S_min on the grid (n_grid x n_grid), the contour
+    level of S/S_min).  The grid spans ±``span_se`` standard errors of each parameter.
+    Needs n ≥ 3 orifices (n − p ≥ 1)."""
+    from scipy.stats import f as f_dist
+    D = _arr("orifice_diameter", orifice_diameter)
+    W = _arr("flow_rate", flow_rate)
+    n, p = len(D), 2
+    if n <= p:
+        raise ValueError(f"orifice_diameter: a joint region of (C, k) needs at least {p + 1} orifices, got {n}")
+    if not (0 < level < 1):
+        raise ValueError(f"level: must lie in (0, 1), got {level!r}")
+
+    def S(C, k):
+        return np.sum(((W - beverloo_rate(D, C, k, bulk_density, grain_diameter, g)) / W) ** 2)
+
+    s_min = max(S(fit.C, fit.k), 1e-300)
+    cse = fit.C_se if np.isfinite(fit.C_se) and fit.C_se > 0 else 0.2 * abs(fit.C)
+    kse = fit.k_se if np.isfinite(fit.k_se) and fit.k_se > 0 else 0.2 * abs(fit.k)
+    Cg = np.linspace(fit.C - span_se * cse, fit.C + span_se * cse, n_grid)
+    kg = np.linspace(fit.k - span_se * kse, fit.k + span_se * kse, n_grid)
+    ratio = np.array([[S(C, k) / s_min for C in Cg] for k in kg])
+    contour = 1.0 + p / (n - p) * float(f_dist.ppf(level, p, n - p))
+    return Cg, kg, ratio, contour
+
+
 # ---------------------------------------------------------------------------------------
 # discharge regime (from the data, not from the label)
 # ---------------------------------------------------------------------------------------
@@ -423,6 +498,47 @@ def oscillation_amplitude(x):
 def wall_shear_rate_estimate(frequency_Hz: float, amplitude_m: float, box_width_m: float) -> float:
     """Seed 003's estimate of the wall-induced shear rate, 4 v_wall / W with v_wall = 2π f A [1/s]."""
     return 4.0 * 2 * math.pi * frequency_Hz * amplitude_m / box_width_m
+
+
+def band_shear_rate(profile_x, profile_y, edges, band_width_m: float):
+    """Pure shear rate of the grains next to the vibrating walls [1/s], one value per sample.
+
+    Parameters
+    ----------
+    profile_x, profile_y : arrays (n_samples, n_bins) [m/s]  mean v_x of the grains in each
+        x-bin and mean v_y in each y-bin across the box (NaN: empty bin).
+    edges : array (n_bins + 1,) [m]  bin edges across the box, from −W/2 to W/2.
+    band_width_m : float [m]  width of the band next to each wall (whole bins, ≥ one bin,
+        ≤ W/2).
+
+    Notes
+    -----
+    For each axis the velocity of the band next to the + wall minus that of the band next
+    to the − wall, over the distance between the two bands' centres: the velocity gradient
+    across the box measured where the walls shear the grains.  γ̇ = ∂v_x/∂x − ∂v_y/∂y, as
+    the seed's estimate 4 v_wall / W (opposite walls at ±v_wall, neighbouring walls in
+    opposite phase, a linear profile to 0 at the centre: each gradient is 2 v_wall / W).
+    """
+    edges = _arr("edges", edges)
+    px = np.atleast_2d(np.asarray(profile_x, float))
+    py = np.atleast_2d(np.asarray(profile_y, float))
+    nb = len(edges) - 1
+    if px.shape[-1] != nb or py.shape != px.shape:
+        raise ValueError(f"profile_x, profile_y: need (n_samples, {nb}) arrays of the same shape, "
+                         f"got {px.shape} and {py.shape}")
+    width = float(edges[-1] - edges[0])
+    bin_w = width / nb
+    if not (band_width_m >= bin_w * (1 - 1e-9)):
+        raise ValueError(f"band_width_m: {band_width_m!r} m is narrower than one profile bin ({bin_w:.4g} m)")
+    if band_width_m > 0.5 * width * (1 + 1e-9):
+        raise ValueError(f"band_width_m: {band_width_m:.4g} m is wider than half the box ({0.5 * width:.4g} m)")
+    k = int(round(band_width_m / bin_w))
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    span = float(np.mean(centres[-k:]) - np.mean(centres[:k]))
+    with np.errstate(invalid="ignore"):
+        gx = (np.nanmean(px[:, -k:], axis=1) - np.nanmean(px[:, :k], axis=1)) / span
+        gy = (np.nanmean(py[:, -k:], axis=1) - np.nanmean(py[:, :k], axis=1)) / span
+    return gx - gy
 
 
 def gravity_shear_rate(flow_rate, bulk_density: float, orifice_diameter: float) -> float:
@@ -518,6 +634,31 @@ def _json_flat(d: dict) -> dict:
     return {k: clean(v) for k, v in d.items()}
 
 
+#: width of the band next to each wall in which the near-wall shear rate is measured [m]: one
+#: profile bin of the scene (W / 10 = 10 mm in the 0.1 m box, about one coarse grain)
+NEAR_WALL_BAND_FRACTION_OF_W = 0.1
+
+
+def _shear_rates_where_the_walls_act(run, sel) -> dict:
+    """Amplitudes (√2 rms over the samples ``sel``) of the near-wall band shear rate and of
+    the lower-half affine shear rate [1/s]; None for runs recorded without those series."""
+    ts, out = run.time_series, {}
+    if "velocity_profile_x" in ts and "profile_bin_edges" in run.fields and sel.sum() > 5:
+        edges = run.fields["profile_bin_edges"].data
+        band = NEAR_WALL_BAND_FRACTION_OF_W * float(edges[-1] - edges[0])
+        g = band_shear_rate(ts["velocity_profile_x"].data[sel], ts["velocity_profile_y"].data[sel], edges, band)
+        g = g[np.isfinite(g)]
+        out["wall_shear_rate_near_wall_per_s"] = oscillation_amplitude(g) if len(g) > 5 else None
+        out["near_wall_band_m"] = band
+    else:
+        out["wall_shear_rate_near_wall_per_s"] = None
+    if "wall_shear_rate_lower_half" in ts and sel.sum() > 5:
+        out["wall_shear_rate_lower_half_per_s"] = oscillation_amplitude(ts["wall_shear_rate_lower_half"].data[sel])
+    else:
+        out["wall_shear_rate_lower_half_per_s"] = None
+    return out
+
+
 def analyze_run(run) -> dict:
     """One run record -> its numbers (pure: record in, flat dict out; NaN becomes None).
 
@@ -591,10 +732,13 @@ def analyze_run(run) -> dict:
         sel = (t > t0) & (t <= t_open)
         g = ts["wall_shear_rate"].data
         out["wall_shear_rate_per_s"] = oscillation_amplitude(g[sel]) if sel.sum() > 5 else float("nan")
+        out.update(_shear_rates_where_the_walls_act(run, sel))
     else:
-        out["wall_shear_rate_per_s"] = 0.0
+        out.update(wall_shear_rate_per_s=0.0, wall_shear_rate_near_wall_per_s=0.0,
+                   wall_shear_rate_lower_half_per_s=0.0)
     out["wall_shear_rate_estimate_per_s"] = wall_shear_rate_estimate(p["frequency_Hz"], p["amplitude_m"],
                                                                      p["box_width_m"])
+    out["column_height_over_width"] = h_top / p["box_width_m"]
     if np.isfinite(out["flow_rate_kg_per_s"]) and rho_b > 0:
         out["gravity_shear_rate_per_s"] = gravity_shear_rate(out["flow_rate_kg_per_s"], rho_b, p["orifice_diameter_m"])
     else:
@@ -657,10 +801,18 @@ def _case_key(c) -> str:
     return k + f"_D{1e3 * c['orifice_diameter_m']:g}"
 
 
+#: columns within this fraction of the tallest count as equally tall (one Janssen set)
+SAME_COLUMN_HEIGHT_REL = 0.05
+
+
 def _tallest(sel):
-    """Janssen fits use the runs with the most grains poured (the longest curve)."""
+    """Janssen fits use the tallest columns poured (the longest curve in column height
+    over box width; runs recorded without it: the most grains)."""
     if not sel:
         return sel
+    if all(c.get("column_height_over_width") is not None for c in sel):
+        h = max(c["column_height_over_width"] for c in sel)
+        return [c for c in sel if c["column_height_over_width"] >= (1 - SAME_COLUMN_HEIGHT_REL) * h]
     n = max(c["n_grains"] for c in sel)
     return [c for c in sel if c["n_grains"] == n]
 
@@ -703,6 +855,11 @@ class BeverlooCondition:
     bulk_density_kg_m3: float
     grain_diameter_m: float
     cases: list
+    fixed_k: BeverlooFixedK | None = None
+
+    @property
+    def orifices_m(self) -> list:
+        return sorted({c["orifice_diameter_m"] for c in self.cases})
 
 
 def beverloo_fits(cases) -> dict:
@@ -719,12 +876,16 @@ def beverloo_fits(cases) -> dict:
         if len({c["orifice_diameter_m"] for c in sel}) >= 3:
             rho = float(np.nanmean([_num(c["bulk_density_kg_m3"]) for c in sel]))
             d_grain = sel[0]["grain_diameter_m"]
+            D, W = [c["orifice_diameter_m"] for c in sel], [c["flow_rate_kg_per_s"] for c in sel]
             try:
-                fit = fit_beverloo([c["orifice_diameter_m"] for c in sel], [c["flow_rate_kg_per_s"] for c in sel],
-                                   rho, d_grain)
+                fit = fit_beverloo(D, W, rho, d_grain)
             except (ValueError, RuntimeError):
                 continue
-            out[key] = BeverlooCondition(key[0], key[1], fit, rho, d_grain, sel)
+            try:
+                fixed = fit_beverloo_fixed_k(D, W, rho, d_grain)
+            except ValueError:
+                fixed = None
+            out[key] = BeverlooCondition(key[0], key[1], fit, rho, d_grain, sel, fixed)
     return out
 
 
@@ -735,7 +896,8 @@ CASE_KEYS = ("frequency_Hz", "amplitude_m", "orifice_diameter_m", "flow_rate_kg_
              "wall_fraction_before_open", "wall_fraction_during_discharge", "friction_wall",
              "restitution_normal", "friction_grain", "vibrate_during_fill", "bed_mass_kg",
              "bulk_density_kg_m3", "blocked", "label", "state_id", "max_overlap_over_radius",
-             "fraction_samples_overlap_over_01r", "cpu_time_s")
+             "fraction_samples_overlap_over_01r", "cpu_time_s", "wall_shear_rate_near_wall_per_s",
+             "wall_shear_rate_lower_half_per_s", "column_height_over_width", "grain_diameter_m", "n_grains")
 
 NOTES = ("M_s is the fitted Janssen saturation mass; None means hydrostatic (1/M_s compatible with 0) "
          "or not enough data. The Janssen 'vibrating' fit uses runs poured with vibrating walls "
@@ -757,7 +919,7 @@ def summary_cases(cases) -> list:
     return out
 
 
-def _report(cases, static: JanssenSet, vib: JanssenSet, bev_static) -> list:
+def _report(cases, static: JanssenSet, vib: JanssenSet, bev) -> list:
     """The report rows of the level's runs (the box-size study adds its own)."""
     rows = []
     j = static.fit
@@ -787,12 +949,23 @@ def _report(cases, static: JanssenSet, vib: JanssenSet, bev_static) -> list:
                 rows.append(row(f"{c['label']}, D={1e3 * c['orifice_diameter_m']:g} mm: bottom mass / bed before "
                                 "opening", PAPER["bottom_before_open"], r,
                                 headline=f"bottom_before_open_{_case_key(c)}"))
-    if bev_static is not None:
-        f = bev_static.fit
-        rows.append(row("Beverloo C (static walls)", PAPER["beverloo_C"], f.C, headline="beverloo_C",
-                        ours_text=f"{f.C:.3f} ± {f.C_se:.3f}"))
-        rows.append(row("Beverloo k (static walls)", PAPER["beverloo_k"], f.k, headline="beverloo_k",
-                        ours_text=f"{f.k:.3f} ± {f.k_se:.3f}"))
+    for key, cond in sorted(bev.items()):
+        f = cond.fit
+        tag = "static walls" if key == (0.0, 0.0) else f"{key[0]:g} Hz / {1e3 * key[1]:g} mm"
+        suffix = "" if key == (0.0, 0.0) else f"_{key[0]:g}Hz"
+        D = cond.orifices_m
+        where = (f"{len(D)} orifices D = {', '.join(f'{1e3 * x:g}' for x in D)} mm, D/W = "
+                 f"{min(D) / DEFAULTS.box_width_m:.2f}-{max(D) / DEFAULTS.box_width_m:.2f}, D/d = "
+                 f"{min(D) / cond.grain_diameter_m:.1f}-{max(D) / cond.grain_diameter_m:.1f}")
+        rows.append(row(f"Beverloo C, k free ({tag})", PAPER["beverloo_C"], f.C, headline=f"beverloo_C{suffix}",
+                        ours_text=f"{f.C:.3f} ± {f.C_se:.3f}", note=where))
+        rows.append(row(f"Beverloo k, C free ({tag})", PAPER["beverloo_k"], f.k, headline=f"beverloo_k{suffix}",
+                        ours_text=f"{f.k:.3f} ± {f.k_se:.3f}", note=where))
+        if cond.fixed_k is not None:
+            fk = cond.fixed_k
+            rows.append(row(f"Beverloo C with k fixed at {fk.k:g} ({tag})", PAPER["beverloo_C"], fk.C,
+                            headline=f"beverloo_C_fixed_k{suffix}", ours_text=f"{fk.C:.3f} ± {fk.C_se:.3f}",
+                            note=f"{where}; rms relative residual {fk.rms_relative_residual:.3f}"))
     for c in cases:
         key = (c["frequency_Hz"], c["amplitude_m"])
         if key in REGIME_CLAIMS and c["regime"] != "undetermined":
@@ -804,14 +977,28 @@ def _report(cases, static: JanssenSet, vib: JanssenSet, bev_static) -> list:
             rows.append(row(quantity, claim, c["regime"], ours_text=c["regime"], holds=c["regime"] == expected,
                             headline=f"regime_{_case_key(c)}"))
     for key, name in SHEAR_VALUES.items():
-        sel = [c for c in cases if (c["frequency_Hz"], c["amplitude_m"]) == key and c["wall_shear_rate_per_s"]]
-        if sel:
-            v = float(np.mean([c["wall_shear_rate_per_s"] for c in sel]))
-            rows.append(row(f"wall-induced shear rate at {key[0]:g} Hz / {1e3 * key[1]:g} mm [1/s] (measured)",
-                            PAPER[name], v, headline=name,
-                            note=f"the seed's value is its estimate 4 v_wall/W "
-                                 f"(= {sel[0]['wall_shear_rate_estimate_per_s']:.1f} 1/s for our box); ours is "
-                                 "the measured amplitude of dv_x/dx - dv_y/dy"))
+        sel = [c for c in cases if (c["frequency_Hz"], c["amplitude_m"]) == key and c["friction_wall"] > 0]
+        if not sel:
+            continue
+        est = sel[0]["wall_shear_rate_estimate_per_s"]
+        tag = f"{key[0]:g} Hz / {1e3 * key[1]:g} mm"
+        rows.append(row(f"wall-induced shear rate at {tag}, the seed's estimate 4 v_wall/W [1/s]", PAPER[name], est,
+                        headline=name,
+                        note="like for like: the seed's number is this estimate (v_wall = 2 pi f A, W the box "
+                             "width); it checks our reading of the vibration amplitude"))
+        for k, where in (("wall_shear_rate_near_wall_per_s", "in the bands next to the walls"),
+                         ("wall_shear_rate_lower_half_per_s", "in the lower half of the column"),
+                         ("wall_shear_rate_per_s", "over the whole column")):
+            vals = [c[k] for c in sel if c.get(k) is not None]
+            if vals and est:
+                v = float(np.mean(vals))
+                rows.append(row(f"measured shear rate {where} / the estimate 4 v_wall/W, {tag} [1]", None,
+                                v / est, headline=f"{name}_measured_over_estimate_{k.split('_per_s')[0][16:] or 'all'}",
+                                ours_text=f"{v / est:.2f} ({v:.1f} of {est:.1f} 1/s)",
+                                note="measured: amplitude (sqrt 2 x rms) of dv_x/dx - dv_y/dy while the walls "
+                                     "vibrate, before opening (docs/vibrating_silo.md, 'Wall shear rate'); "
+                                     "below 1 where the column does not follow the walls (the seed's Fig. 8b "
+                                     "shows it detach at 50 Hz)"))
     for key, (name, want) in WALL_CLAIMS.items():
         sel = [c for c in cases if (c["frequency_Hz"], c["amplitude_m"]) == key and c["friction_wall"] > 0
                and c["wall_fraction_during_discharge"] is not None and c["wall_fraction_before_open"] is not None]
@@ -828,6 +1015,33 @@ def _report(cases, static: JanssenSet, vib: JanssenSet, bev_static) -> list:
                                                                     "; static walls carry weight throughout "
                                                                     "(Janssen), the seed gives no number")))
     return rows
+
+
+#: headlines a level cannot resolve, with the reason (its rows say "not resolved at this
+#: level"; the reference level's numbers stand beside them in the report)
+UNRESOLVED = {
+    "quick": {
+        "beverloo_C": "3 orifices (one degree of freedom for C and k together) of D/d = 4.8-7.0 in a box "
+                      "only 10.8 coarse grains wide; the reference level fits 5 orifices of finer grains",
+        "beverloo_k": "3 orifices (one degree of freedom for C and k together); see the reference level",
+        "beverloo_C_fixed_k": "3 large orifices of coarse grains (D/W 0.45-0.65); see the reference level",
+    },
+}
+
+
+def resolve_at_level(rows, cases) -> list:
+    """Mark the rows of headlines the cases' level cannot resolve (:data:`UNRESOLVED`)."""
+    levels = {c.get("level") for c in cases}
+    if len(levels) != 1:
+        return rows
+    why = UNRESOLVED.get(levels.pop(), {})
+    out = []
+    for r in rows:
+        if r.get("headline") in why and r["verdict"] != "no paper value":
+            r = dict(r, verdict_if_resolved=r["verdict"], verdict="not resolved at this level",
+                     not_resolved_why=why[r["headline"]])
+        out.append(r)
+    return out
 
 
 def summarize(cases) -> Summary:
@@ -858,10 +1072,18 @@ def summarize(cases) -> Summary:
                                                             bulk_density_kg_m3=v.bulk_density_kg_m3,
                                                             n_orifices=v.fit.n_points)
                        for k, v in bev.items()},
+        beverloo_fixed_k=(dict(k=bev_static.fixed_k.k, C=bev_static.fixed_k.C, C_se=bev_static.fixed_k.C_se)
+                          if bev_static is not None and bev_static.fixed_k is not None else None),
+        beverloo_fixed_k_fits={f"{k[0]:g}Hz_{1e3 * k[1]:g}mm": dict(k=v.fixed_k.k, C=v.fixed_k.C, C_se=v.fixed_k.C_se)
+                               for k, v in bev.items() if v.fixed_k is not None},
+        beverloo_orifices_m=bev_static.orifices_m if bev_static is not None else [],
+        janssen_column_height_over_width=(float(np.mean([c["column_height_over_width"] for c in static.cases]))
+                                          if static.cases and all(c.get("column_height_over_width") is not None
+                                                                  for c in static.cases) else None),
         cases=listed,
         notes=NOTES,
     )
-    return Summary(numbers=numbers, report=_report(listed, static, vib, bev_static))
+    return Summary(numbers=numbers, report=resolve_at_level(_report(listed, static, vib, bev), cases))
 
 
 # ---------------------------------------------------------------------------------------

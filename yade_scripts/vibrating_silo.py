@@ -35,6 +35,7 @@ LATTICE_JITTER = 0.5         # lattice jitter, a fraction of the free gap (no tw
 EMPTY_FRACTION = 0.98       # discharge stops when this fraction of the poured mass has left
 BLOCKED_WINDOW_S = 0.5      # no grain left for this long = blocked (arch)
 MAX_OVERLAP_OVER_RADIUS = 0.5  # blow-up guard bound on the largest overlap / radius
+PROFILE_BINS = 10           # velocity profiles across the box: bins of W / 10 (about one coarse grain)
 
 
 def wall_engines(faces, p, t_start):
@@ -175,6 +176,32 @@ def main():
         ay = float(np.sum(d[:, 1] * d[:, 4]) / np.sum(d[:, 1] ** 2))
         return ax - ay
 
+    def lower_half():
+        d = in_box()
+        return d[d[:, 2] < 0.5 * float((d[:, 2] + d[:, 7]).max())] if len(d) else d
+
+    def wall_shear_rate_lower_half():
+        """The same pure shear rate from the grains of the lower half of the column only
+        (where the column touches the walls; a vibrated surface layer can detach)."""
+        d = lower_half()
+        if len(d) < 10:
+            return 0.0
+        ax = float(np.sum(d[:, 0] * d[:, 3]) / np.sum(d[:, 0] ** 2))
+        ay = float(np.sum(d[:, 1] * d[:, 4]) / np.sum(d[:, 1] ** 2))
+        return ax - ay
+
+    edges = np.linspace(-h, h, PROFILE_BINS + 1)
+
+    def velocity_profile(axis, rows):
+        """Mean velocity component ``axis`` of the grains in each of PROFILE_BINS bins of the
+        coordinate ``axis`` across the box (NaN in an empty bin) [m/s]."""
+        d = rows()
+        k = np.clip(np.searchsorted(edges, d[:, axis], side="right") - 1, 0, PROFILE_BINS - 1)
+        n = np.bincount(k, minlength=PROFILE_BINS)
+        v = np.bincount(k, weights=d[:, 3 + axis], minlength=PROFILE_BINS)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(n > 0, v / np.maximum(n, 1), np.nan)
+
     def top_height():
         d = in_box()
         return float((d[:, 2] + d[:, 7]).max()) if len(d) else 0.0
@@ -188,6 +215,13 @@ def main():
         "kinetic_energy": samplers.kinetic_energy(),
         "wall_shear_rate": (wall_shear_rate, "1/s",
                             "dv_x/dx - dv_y/dy of linear fits to the grain velocities (pure shear rate)"),
+        "wall_shear_rate_lower_half": (wall_shear_rate_lower_half, "1/s",
+                                       "dv_x/dx - dv_y/dy of linear fits to the velocities of the grains in "
+                                       "the lower half of the column"),
+        "velocity_profile_x": ((lambda: velocity_profile(0, in_box)), "m/s",
+                               "mean v_x of the grains in each x-bin across the box (bins: profile_bin_edges)"),
+        "velocity_profile_y": ((lambda: velocity_profile(1, in_box)), "m/s",
+                               "mean v_y of the grains in each y-bin across the box (bins: profile_bin_edges)"),
         "column_top": (top_height, "m", "highest grain top"),
         "max_overlap_ratio": samplers.max_overlap_ratio(),
     }
@@ -254,6 +288,7 @@ def main():
         "initial_radii": io.Series(initial[:, 7], "m", "grain radii when the orifice opened"),
         "final_positions": io.Series(final[:, :3].reshape(-1, 3), "m", "centres of grains left at the end"),
         "exit_time": io.Series(np.array(outflow.exit_time), "s", "time each discharged grain left"),
+        "profile_bin_edges": io.Series(edges, "m", "edges of the velocity-profile bins across the box (x and y)"),
         "exit_mass": io.Series(np.array(outflow.exit_mass), "kg", "mass of each discharged grain"),
     }
     ctx.finish(fields=fields, attrs=dict(

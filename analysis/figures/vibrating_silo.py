@@ -218,6 +218,45 @@ def fig4_beverloo(fig_dir, cases, fits):
     return [csv, png]
 
 
+def fig4_beverloo_region(fig_dir, fits):
+    """The joint 95 % confidence region of (C, k) of every Beverloo fit with at least 3
+    orifices (relative-residual contour, :func:`V.beverloo_confidence_region`), with the
+    free fit and the fit at k fixed; the grids are stored in long format."""
+    csv, png = _paths(fig_dir, "fig4_beverloo_region")
+    parts, levels = [], {}
+    for n, (key, b) in enumerate(sorted(fits.items())):
+        D = [c["orifice_diameter_m"] for c in b.cases]
+        W = [c["flow_rate_kg_per_s"] for c in b.cases]
+        Cg, kg, ratio, level = V.beverloo_confidence_region(D, W, b.bulk_density_kg_m3, b.grain_diameter_m, b.fit)
+        CC, KK = np.meshgrid(Cg, kg)
+        parts.append(dict(condition=np.full(CC.size, n), C=CC.ravel(), k=KK.ravel(), ratio=ratio.ravel(),
+                          level=np.full(CC.size, level)))
+        levels[n] = (key, b)
+    if not parts:
+        return []
+    io.write_csv(csv, _concat(parts), dict(C="1", k="1", ratio="1"))
+    d = io.read_csv(csv)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for n, (key, b) in levels.items():
+        sel = d["condition"] == n
+        Cs, ks = np.unique(d["C"][sel]), np.unique(d["k"][sel])
+        R = d["ratio"][sel].reshape(len(ks), len(Cs))
+        lab = "static" if key[0] == 0 else f"{key[0]:g} Hz / {1e3 * key[1]:g} mm"
+        cs = ax.contour(Cs, ks, R, levels=[d["level"][sel][0]], colors=[f"C{n}"])
+        cs.collections[0].set_label(f"{lab}: 95 % region ({b.fit.n_points} orifices)")
+        ax.plot(b.fit.C, b.fit.k, "o", color=f"C{n}")
+        if b.fixed_k is not None:
+            ax.errorbar(b.fixed_k.C, b.fixed_k.k, xerr=b.fixed_k.C_se, fmt="s", color=f"C{n}", mfc="none",
+                        label=f"{lab}: k fixed at {b.fixed_k.k:g}")
+    ax.axvspan(V.PAPER["beverloo_C"].lo, V.PAPER["beverloo_C"].hi, color="0.9", zorder=0, label="literature C")
+    ax.set_xlabel("Beverloo C [1]")
+    ax.set_ylabel("Beverloo k [1]")
+    ax.legend(fontsize=6)
+    ax.set_title("Beverloo fit: joint (C, k) confidence region", fontsize=9)
+    save_png(fig, png, tight=True)
+    return [csv, png]
+
+
 def _pairs(runs, cases):
     """[(case, run_series(run))] for the runs that have a case (matched by state_id)."""
     by_id = {c["state_id"]: c for c in cases}
@@ -234,7 +273,9 @@ def draw(fig_dir, runs, cases, summary) -> list:
     out += fig3_discharge(fig_dir, pairs)
     out += fig5_bottom_walls(fig_dir, pairs)
     out += fig9_rate_vs_pressure(fig_dir, pairs)
-    out += fig4_beverloo(fig_dir, cases, V.beverloo_fits(cases))
+    fits = V.beverloo_fits(cases)
+    out += fig4_beverloo(fig_dir, cases, fits)
+    out += fig4_beverloo_region(fig_dir, fits)
     return out
 
 

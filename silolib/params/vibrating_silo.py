@@ -180,5 +180,12 @@ LEVELS = {
                               pour_increment_time_s=0.25,
                               orifice_open_time_s=2.0, max_discharge_time_s=2.0, orifice_diameter_m=0.055),
                   run=dict(record_period_s=0.0047)),
+    # reference: the settings that resolve the seed's Janssen column and Beverloo fit (tables
+    # vibrating_silo.reference.table; docs/vibrating_silo.md): the quick contact and step, a
+    # 4.5 W Janssen column of the coarse grains, and 5 orifices of 6.2 mm grains (4/3 of the
+    # seed's) for Beverloo, with up to 6 s of discharge
+    "reference": dict(params=dict(COARSE, timestep_fraction=0.4, pour_increment_time_s=0.25,
+                                  max_discharge_time_s=6.0, orifice_diameter_m=0.055),
+                      run=dict(record_period_s=0.0047)),
     "full": dict(params=dict(), run=dict(record_period_s=0.0047)),
 }
