@@ -12,6 +12,7 @@ functions of this module (:func:`run_series`, :func:`janssen_sets`, :func:`bever
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -535,7 +536,8 @@ def band_shear_rate(profile_x, profile_y, edges, band_width_m: float):
     k = int(round(band_width_m / bin_w))
     centres = 0.5 * (edges[1:] + edges[:-1])
     span = float(np.mean(centres[-k:]) - np.mean(centres[:k]))
-    with np.errstate(invalid="ignore"):
+    with warnings.catch_warnings():     # a band with every bin empty gives NaN, on purpose
+        warnings.simplefilter("ignore", RuntimeWarning)
         gx = (np.nanmean(px[:, -k:], axis=1) - np.nanmean(px[:, :k], axis=1)) / span
         gy = (np.nanmean(py[:, -k:], axis=1) - np.nanmean(py[:, :k], axis=1)) / span
     return gx - gy

@@ -81,14 +81,14 @@ def test_contact_constants_formula():
 
 
 def test_tables_match_the_parameter_set():
-    for level in ("smoke", "quick", "full"):
+    for level in ("smoke", "quick", "reference", "full"):
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"vibrating_silo.{level}.table"))
         assert "description" in header and "level" in header
         for row in rows:
             assert row["level"] == level
             params_for_level("vibrating_silo", level,
                              {k: v for k, v in row.items() if k not in ("description", "level")})
-    assert set(LEVELS) == {"smoke", "quick", "full"}
+    assert set(LEVELS) == {"smoke", "quick", "reference", "full"}
 
 
 # ---------------------------------------------------------------------------------------
@@ -524,3 +524,65 @@ def test_stored_speed_error_findings_name_existing_sources():
     for item in findings:
         first = item["source"].split()[0].rstrip(",;")
         assert os.path.exists(os.path.join(REPO, first)), item["source"]
+
+
+# ---------------------------------------------------------------------------------------
+# wall shear rate where the walls act; Beverloo with k fixed and the joint region
+# ---------------------------------------------------------------------------------------
+def test_band_shear_rate_of_a_linear_profile_is_the_seeds_estimate():
+    """Opposite walls at +-v, neighbouring walls in opposite phase, a linear profile to 0 at
+    the centre: the band gradient is 2 v / W per axis and the pure shear rate 4 v / W."""
+    W, v, nb = 0.1, 0.01, 10
+    edges = np.linspace(-W / 2, W / 2, nb + 1)
+    c = 0.5 * (edges[1:] + edges[:-1])
+    px = np.tile(2 * v / W * c, (3, 1))       # v_x(x) = 2 v x / W
+    py = -px                                  # the y walls move the other way
+    g = V.band_shear_rate(px, py, edges, 0.01)
+    assert g == pytest.approx(np.full(3, 4 * v / W))
+    assert V.band_shear_rate(px, py, edges, 0.03) == pytest.approx(np.full(3, 4 * v / W))
+    px[:, 0] = np.nan                         # an empty bin is left out of its band's mean
+    assert np.all(np.isnan(V.band_shear_rate(px, py, edges, 0.01)))
+    assert V.band_shear_rate(px, py, edges, 0.02) == pytest.approx(np.full(3, (2 * v / W * (c[-2:].mean() - c[1]) /
+                                                                                 (c[-2:].mean() - c[:2].mean())) + 2 * v / W))
+
+
+def test_band_shear_rate_refuses_bad_bands():
+    edges = np.linspace(-0.05, 0.05, 11)
+    p = np.zeros((2, 10))
+    with pytest.raises(ValueError, match="band_width_m: .* wider than half the box"):
+        V.band_shear_rate(p, p, edges, 0.06)
+    with pytest.raises(ValueError, match="band_width_m: .* narrower than one profile bin"):
+        V.band_shear_rate(p, p, edges, 0.005)
+    with pytest.raises(ValueError, match="profile_x, profile_y"):
+        V.band_shear_rate(p[:, :5], p, edges, 0.01)
+
+
+def test_beverloo_fixed_k_known_answer_and_refusals():
+    rho, d, C = 10.0, 0.005, 0.58
+    D = np.array([0.03, 0.035, 0.04, 0.047, 0.055])
+    W = V.beverloo_rate(D, C, 1.5, rho, d)
+    f = V.fit_beverloo_fixed_k(D, W, rho, d, k=1.5)
+    assert f.C == pytest.approx(C, rel=1e-12) and f.C_se < 1e-12 and f.k == 1.5
+    noisy = W * (1 + 0.02 * np.array([1, -1, 1, -1, 0.5]))
+    g = V.fit_beverloo_fixed_k(D, noisy, rho, d, k=1.5)
+    assert abs(g.C - C) < 3 * g.C_se and 0.001 < g.C_se < 0.05
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="^k: the fixed Beverloo k must be > 0"):
+            V.fit_beverloo_fixed_k(D, W, rho, d, k=bad)
+    with pytest.raises(ValueError, match="orifice_diameter: every orifice must exceed k d"):
+        V.fit_beverloo_fixed_k([0.005, 0.04], [1e-3, 2e-3], rho, d, k=1.5)
+
+
+def test_beverloo_joint_region_covers_the_truth_and_shrinks_with_noise():
+    rho, d = 10.0, 0.005
+    D = np.array([0.03, 0.035, 0.04, 0.047, 0.055])
+    W = V.beverloo_rate(D, 0.58, 1.5, rho, d) * (1 + 0.02 * np.array([1, -1, 1, -1, 0.5]))
+    fit = V.fit_beverloo(D, W, rho, d)
+    Cg, kg, ratio, level = V.beverloo_confidence_region(D, W, rho, d, fit)
+    assert ratio.min() == pytest.approx(1.0, abs=1e-3) and level > 1
+    i, j = np.argmin(abs(kg - 1.5)), np.argmin(abs(Cg - 0.58))
+    assert ratio[i, j] <= level                     # the true (C, k) lies inside the 95 % region
+    mid = len(kg) // 2                               # k at its fit: C 4 se off lies outside
+    assert kg[mid] == pytest.approx(fit.k) and ratio[mid, 0] > level and ratio[mid, -1] > level
+    with pytest.raises(ValueError, match="at least 3 orifices"):
+        V.beverloo_confidence_region(D[:2], W[:2], rho, d, fit)

@@ -357,6 +357,9 @@ def main(argv=None):
     ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
     ap.add_argument("--store-study", action="store_true",
                     help="with --study: keep the study's summary in docs/studies/ (measured copy for the report)")
+    ap.add_argument("--store-reference", action="store_true",
+                    help="with --level reference: keep each scenario's reference summary in docs/studies/ "
+                         "(shown beside the quick numbers in every later report)")
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     if a.jobs < 1:
@@ -367,6 +370,8 @@ def main(argv=None):
         ap.error("--dry-run: not with --redraw (--redraw runs nothing already)")
     if a.store_study and not a.study:
         ap.error("--store-study: only with --study NAME")
+    if a.store_reference and a.level != "reference":
+        ap.error("--store-reference: only with --level reference")
     a.level = a.level or "quick"
     known = scenarios()
     if a.only:
@@ -434,6 +439,15 @@ def main(argv=None):
                 errors.append(f"{s} study {a.study}: {e}")
                 print(f"error: study {a.study} of {s}: {e}", file=sys.stderr)
     errors += analyse(names, out)
+    if a.store_reference:
+        from analysis import pipeline
+        for s in names:
+            try:
+                path = pipeline.store_reference(out, s, time.strftime("%Y-%m-%d"), _commit())
+                print(f"[run_all] {s}: reference summary stored in {os.path.relpath(path, REPO)}", flush=True)
+            except ValueError as e:
+                errors.append(f"{s} --store-reference: {e}")
+                print(f"error: --store-reference: {e}", file=sys.stderr)
     from analysis import report
     try:
         paths = report.build_report(out, names)
