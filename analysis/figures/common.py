@@ -27,6 +27,25 @@ def save_png(fig, path: str, tight: bool = False) -> str:
     return path
 
 
+def finish_figure(fig, ax, png_path: str, *, xlabel: str, ylabel: str, title: str | None = None,
+                  title_size: float | None = None, legend: dict | None = None, layout: bool = False,
+                  tight: bool = False) -> str:
+    """Label the axes ``ax`` of ``fig`` (``xlabel``, ``ylabel`` with their units in
+    brackets; ``title`` at ``title_size`` points, matplotlib's size when None), add the
+    legend (``legend``: keyword arguments of ``ax.legend``, ``{}`` for its defaults,
+    None for no legend), apply ``fig.tight_layout()`` when ``layout``, and save the PNG
+    (:func:`save_png`; ``tight``: tight bounding box).  Returns ``png_path``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title is not None:
+        ax.set_title(title, **({} if title_size is None else {"fontsize": title_size}))
+    if legend is not None:
+        ax.legend(**legend)
+    if layout:
+        fig.tight_layout()
+    return save_png(fig, png_path, tight=tight)
+
+
 def draw_discharge_overview(fig_dir: str, runs, scenario: str):
     """Discharged mass against time since opening for every run of ``runs`` that logged
     grain exits (fields ``exit_time``, ``exit_mass`` and attribute
@@ -53,10 +72,8 @@ def draw_discharge_overview(fig_dir: str, runs, scenario: str):
     for k, lab in enumerate(labels):
         sel = data["run"] == k
         ax.step(data["t"][sel], data["m"][sel], where="post", label=lab)
-    ax.set_xlabel("time since the outlet opened [s]")
-    ax.set_ylabel("discharged mass [kg]")
-    ax.set_title(f"{scenario}: discharge of every stored run")
-    if len(labels) <= 12:
-        ax.legend(fontsize=7)
-    png = save_png(fig, os.path.join(fig_dir, "discharge_overview.png"))
+    png = finish_figure(fig, ax, os.path.join(fig_dir, "discharge_overview.png"),
+                        xlabel="time since the outlet opened [s]", ylabel="discharged mass [kg]",
+                        title=f"{scenario}: discharge of every stored run",
+                        legend=dict(fontsize=7) if len(labels) <= 12 else None)
     return [csv, png]

@@ -17,7 +17,7 @@ import numpy as np
 
 from analysis import io
 from analysis import vibrating_silo as V
-from analysis.figures.common import pyplot, save_png
+from analysis.figures.common import finish_figure, pyplot, save_png
 
 plt = pyplot()
 
@@ -45,12 +45,45 @@ def _concat(parts):
     return {k: np.concatenate([p[k] for p in parts]) for k in keys}
 
 
+def _stored(csv, parts, units):
+    """The figure's data ``parts`` (dicts of equal-length columns) joined, written to
+    ``csv`` and read back from it: the figure is drawn from the file only.  None when
+    there are no parts."""
+    if not parts:
+        return None
+    io.write_csv(csv, _concat(parts), units)
+    return io.read_csv(csv)
+
+
+def _run_table(csv, pairs, columns, units):
+    """One block of rows per run of ``pairs`` = [(case, series)]: the case's columns
+    (:func:`_case_columns`), then ``columns(series)`` (a dict of equal-length arrays;
+    None leaves the run out); stored and read back by :func:`_stored`."""
+    parts = []
+    for c, s in pairs:
+        cols = columns(s)
+        if cols is not None:
+            parts.append(dict(_case_columns(c, len(next(iter(cols.values())))), **cols))
+    return _stored(csv, parts, units)
+
+
 def _groups(d):
     key = np.c_[d["frequency_Hz"], d["amplitude_m"], d["orifice_diameter_m"], d["friction_wall"]]
     uniq = np.unique(key, axis=0)
     for u in uniq:
         sel = np.all(key == u, axis=1)
         yield _label(*u), sel
+
+
+def _case_curves_png(d, png, x, y, fmt, line, **labels):
+    """One curve per case of the stored table ``d``: column ``x`` against column ``y``
+    × 1e3 (kg -> g, kg/s -> g/s), drawn with the format ``fmt`` and the line keywords
+    ``line``; labelled and saved by :func:`finish_figure` (``labels``: its xlabel,
+    ylabel, title, legend).  Returns the PNG path."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for lab, sel in _groups(d):
+        ax.plot(d[x][sel], d[y][sel] * 1e3, fmt, label=lab, **line)
+    return finish_figure(fig, ax, png, title_size=9, tight=True, **labels)
 
 
 # ---- Fig. 2 ---------------------------------------------------------------------------
@@ -67,11 +100,9 @@ def fig2_janssen(fig_dir, static, vibrating):
         parts.append(dict(vibrating=np.full(len(M), flag), poured_mass=np.asarray(M, float),
                           apparent_mass=np.asarray(Ma, float), janssen_fit=fitted,
                           saturation_mass=np.full(len(M), Ms if np.isfinite(Ms) else -1.0)))
-    if not parts:
+    d = _stored(csv, parts, dict(poured_mass="kg", apparent_mass="kg", janssen_fit="kg", saturation_mass="kg"))
+    if d is None:
         return []
-    io.write_csv(csv, _concat(parts), dict(poured_mass="kg", apparent_mass="kg", janssen_fit="kg",
-                                           saturation_mass="kg"))
-    d = io.read_csv(csv)
     fig, ax = plt.subplots(figsize=(5, 4))
     mmax = d["poured_mass"].max() * 1e3
     ax.plot([0, mmax], [0, mmax], "k--", lw=1, label="hydrostatic M_app = M")
@@ -85,53 +116,41 @@ def fig2_janssen(fig_dir, static, vibrating):
             m = np.linspace(0, mmax / 1e3, 100)
             ax.plot(m * 1e3, Ms * -np.expm1(-m / Ms) * 1e3, "-", lw=1,
                     label=f"Janssen fit M_s = {Ms * 1e3:.2f} g")
-    ax.set_xlabel("poured mass M [g]")
-    ax.set_ylabel("apparent mass on the bottom M_app [g]")
-    ax.legend(fontsize=7)
-    ax.set_title("Janssen effect (seed 003 Fig. 2)", fontsize=9)
-    save_png(fig, png, tight=True)
-    return [csv, png]
+    return [csv, finish_figure(fig, ax, png, xlabel="poured mass M [g]",
+                               ylabel="apparent mass on the bottom M_app [g]",
+                               title="Janssen effect (seed 003 Fig. 2)", title_size=9,
+                               legend=dict(fontsize=7), tight=True)]
 
 
-# ---- Fig. 3 -------------------------------------------------------------------------------
 # ---- Fig. 3 -------------------------------------------------------------------------------
 def fig3_discharge(fig_dir, pairs):
     """Discharged mass against time since opening; ``pairs`` = [(case, series)]."""
     csv, png = _paths(fig_dir, "fig3_discharge")
-    parts = []
-    for c, s in pairs:
-        t, m = s["discharge_t_s"], s["discharge_m_kg"]
-        if len(t) < 2:
-            continue
-        parts.append(dict(_case_columns(c, len(t)), time=t, discharged_mass=m))
-    if not parts:
+
+    def discharge(s):   # runs with at least two exits
+        t = s["discharge_t_s"]
+        return dict(time=t, discharged_mass=s["discharge_m_kg"]) if len(t) >= 2 else None
+
+    d = _run_table(csv, pairs, discharge, dict(time="s", discharged_mass="kg"))
+    if d is None:
         return []
-    io.write_csv(csv, _concat(parts), dict(time="s", discharged_mass="kg"))
-    d = io.read_csv(csv)
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    for lab, sel in _groups(d):
-        ax.plot(d["time"][sel], d["discharged_mass"][sel] * 1e3, "-", lw=1.2, label=lab)
-    ax.set_xlabel("time since opening [s]")
-    ax.set_ylabel("discharged mass [g]")
-    ax.legend(fontsize=6)
-    ax.set_title("discharge curves (seed 003 Fig. 3)", fontsize=9)
-    save_png(fig, png, tight=True)
-    return [csv, png]
+    return [csv, _case_curves_png(d, png, "time", "discharged_mass", "-", dict(lw=1.2),
+                                  xlabel="time since opening [s]", ylabel="discharged mass [g]",
+                                  title="discharge curves (seed 003 Fig. 3)", legend=dict(fontsize=6))]
 
 
 # ---- Figs. 5-7 ----------------------------------------------------------------------------
 def fig5_bottom_walls(fig_dir, pairs):
     """Mass on the bottom, on the walls and discharged against time; one panel per run."""
     csv, png = _paths(fig_dir, "fig5_bottom_walls")
-    parts = []
-    for c, s in pairs:
-        n = len(s["t_s"])
-        parts.append(dict(_case_columns(c, n), time=s["t_s"], bottom_mass=s["bottom_mass_kg"],
-                          wall_mass=s["wall_mass_kg"], discharged_mass=s["discharged_kg"]))
-    if not parts:
+
+    def masses(s):
+        return dict(time=s["t_s"], bottom_mass=s["bottom_mass_kg"], wall_mass=s["wall_mass_kg"],
+                    discharged_mass=s["discharged_kg"])
+
+    d = _run_table(csv, pairs, masses, dict(time="s", bottom_mass="kg", wall_mass="kg", discharged_mass="kg"))
+    if d is None:
         return []
-    io.write_csv(csv, _concat(parts), dict(time="s", bottom_mass="kg", wall_mass="kg", discharged_mass="kg"))
-    d = io.read_csv(csv)
     groups = list(_groups(d))
     ncol = min(3, len(groups))
     nrow = int(np.ceil(len(groups) / ncol))
@@ -158,26 +177,18 @@ def fig5_bottom_walls(fig_dir, pairs):
 def fig9_rate_vs_pressure(fig_dir, pairs):
     """Flow rate against bottom pressure during the discharge, every run."""
     csv, png = _paths(fig_dir, "fig9_rate_vs_pressure")
-    parts = []
-    for c, s in pairs:
-        n = len(s["fig9_pressure_Pa"])
-        if n == 0:
-            continue
-        parts.append(dict(_case_columns(c, n), bottom_pressure=s["fig9_pressure_Pa"],
-                          flow_rate=s["fig9_flow_rate_kg_per_s"]))
-    if not parts:
+
+    def rate_and_pressure(s):   # runs with a discharge window
+        p = s["fig9_pressure_Pa"]
+        return dict(bottom_pressure=p, flow_rate=s["fig9_flow_rate_kg_per_s"]) if len(p) else None
+
+    d = _run_table(csv, pairs, rate_and_pressure, dict(bottom_pressure="Pa", flow_rate="kg/s"))
+    if d is None:
         return []
-    io.write_csv(csv, _concat(parts), dict(bottom_pressure="Pa", flow_rate="kg/s"))
-    d = io.read_csv(csv)
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    for lab, sel in _groups(d):
-        ax.plot(d["bottom_pressure"][sel], d["flow_rate"][sel] * 1e3, ".", ms=2, label=lab)
-    ax.set_xlabel("bottom pressure [Pa]")
-    ax.set_ylabel("flow rate [g/s]")
-    ax.legend(fontsize=6, markerscale=4)
-    ax.set_title("flow rate against bottom pressure (seed 003 Fig. 9)", fontsize=9)
-    save_png(fig, png, tight=True)
-    return [csv, png]
+    return [csv, _case_curves_png(d, png, "bottom_pressure", "flow_rate", ".", dict(ms=2),
+                                  xlabel="bottom pressure [Pa]", ylabel="flow rate [g/s]",
+                                  title="flow rate against bottom pressure (seed 003 Fig. 9)",
+                                  legend=dict(fontsize=6, markerscale=4))]
 
 
 # ---- Fig. 4 --------------------------------------------------------------------------------
@@ -210,12 +221,9 @@ def fig4_beverloo(fig_dir, cases, fits):
             Dg = np.linspace(d["orifice_diameter_m"][sel].min() * 0.9, d["orifice_diameter_m"][sel].max() * 1.1, 50)
             ax.plot(Dg * 1e3, V.beverloo_rate(Dg, f.C, f.k, b.bulk_density_kg_m3, b.grain_diameter_m) * 1e3, "-",
                     lw=1, label=f"Beverloo C={f.C:.2f}±{f.C_se:.2f}, k={f.k:.2f}±{f.k_se:.2f}")
-    ax.set_xlabel("orifice diameter D [mm]")
-    ax.set_ylabel("flow rate W [g/s]")
-    ax.legend(fontsize=6)
-    ax.set_title("Beverloo (seed 003 Fig. 4)", fontsize=9)
-    save_png(fig, png, tight=True)
-    return [csv, png]
+    return [csv, finish_figure(fig, ax, png, xlabel="orifice diameter D [mm]", ylabel="flow rate W [g/s]",
+                               title="Beverloo (seed 003 Fig. 4)", title_size=9,
+                               legend=dict(fontsize=6), tight=True)]
 
 
 def _pairs(runs, cases):
@@ -276,18 +284,14 @@ def draw_study(name, fig_dir, runs, data) -> list:
         units = dict(box_width="m", bottom_pressure="Pa", flow_rate="kg/s")
         if ykey == "scaled_rate":
             units["scaled_rate"] = "kg"
-        io.write_csv(csv, _concat(rows), units)
-        d = io.read_csv(csv)
+        d = _stored(csv, rows, units)
         fig, ax = plt.subplots(figsize=(5.5, 4))
         key = np.c_[d["box_width"], d["frequency_Hz"], d["amplitude_m"]]
         for u in np.unique(key, axis=0):
             sel = np.all(key == u, axis=1)
             lab = f"W = {1e3 * u[0]:.0f} mm, " + ("static" if u[1] == 0 else f"{u[1]:g} Hz / {1e3 * u[2]:g} mm")
             ax.plot(d["bottom_pressure"][sel], d[ykey][sel] * 1e3, ".", ms=2, label=lab)
-        ax.set_xlabel("bottom pressure [Pa]")
-        ax.set_ylabel(ylabel)
-        ax.legend(fontsize=6, markerscale=4)
-        ax.set_title(title, fontsize=9)
-        save_png(fig, png, tight=True)
-        out += [csv, png]
+        out += [csv, finish_figure(fig, ax, png, xlabel="bottom pressure [Pa]", ylabel=ylabel,
+                                   title=title, title_size=9, legend=dict(fontsize=6, markerscale=4),
+                                   tight=True)]
     return out
