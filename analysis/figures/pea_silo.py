@@ -18,7 +18,7 @@ import numpy as np
 
 from analysis import io
 from analysis import pea_silo as ps
-from analysis.figures.common import pyplot, save_png
+from analysis.figures.common import finish_figure, pyplot, save_png
 
 #: the paper's panels (seed 000, Fig. 3 a–d): dry, its two intermediate cases, c_max
 PANEL_CASES = (0.0,) + tuple(c for c, _ in ps.PAPER_WET_CASES) + (ps.C_MAX,)
@@ -79,10 +79,7 @@ def height_panels(out_dir, pairs):
         ax.set_ylabel("h / h_bed")
     fig.suptitle("bed height (dots: DEM, lines: fitted fractional oscillator)", fontsize=10)
     fig.tight_layout()
-    png = os.path.join(out_dir, "pea_silo_height.png")
-    save_png(fig, png)
-    plt.close(fig)
-    return [csv, png]
+    return [csv, save_png(fig, os.path.join(out_dir, "pea_silo_height.png"))]
 
 
 def discharged_mass(out_dir, pairs):
@@ -105,15 +102,9 @@ def discharged_mass(out_dir, pairs):
         ax.plot(d["t"][r], d["m"][r], color=colors.get(c, "tab:gray"), lw=1,
                 label=None if c in seen else f"c = {c:g} c_max")
         seen.add(c)
-    ax.set_xlabel("t since opening [s]")
-    ax.set_ylabel("discharged mass m [kg]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    png = os.path.join(out_dir, "pea_silo_mass.png")
-    save_png(fig, png)
-    plt.close(fig)
-    return [csv, png]
+    return [csv, finish_figure(fig, ax, os.path.join(out_dir, "pea_silo_mass.png"), xlabel="t since opening [s]",
+                               ylabel="discharged mass m [kg]", legend=dict(fontsize=8), layout=True)]
 
 
 def alpha_lambda_table(out_dir, cases):
@@ -164,10 +155,7 @@ def alpha_lambda_table(out_dir, cases):
     ax3.legend(fontsize=8, loc="center right")
     ax3.set_title("emptying time (runs that emptied)", fontsize=9)
     fig.tight_layout()
-    png = os.path.join(out_dir, "pea_silo_alpha_lambda.png")
-    save_png(fig, png)
-    plt.close(fig)
-    return [csv, png]
+    return [csv, save_png(fig, os.path.join(out_dir, "pea_silo_alpha_lambda.png"))]
 
 
 def draw(fig_dir, runs, cases, summary):

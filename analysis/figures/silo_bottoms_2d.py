@@ -16,7 +16,7 @@ import numpy as np
 
 from analysis import io
 from analysis import silo_bottoms_2d as an
-from analysis.figures.common import pyplot, save_png
+from analysis.figures.common import finish_figure, pyplot, save_png
 from silolib.geometry.box import slot_bottom_profile
 
 N_LAYERS = 6               # colour layers of the flow-pattern snapshot (bed height / N_LAYERS thick)
@@ -59,11 +59,8 @@ def discharge_png(csv_path, png_path):
                 continue
             ax.step(d["t"][sel], d["mass"][sel], where="post", ls=ls, color=f"C{k}",
                     label=b if j < 0 else f"{b}, {'left' if j == 0 else 'right'} outlet")
-    ax.set_xlabel("time since opening [s]")
-    ax.set_ylabel("discharged mass [kg]")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save_png(fig, png_path)
+    return finish_figure(fig, ax, png_path, xlabel="time since opening [s]", ylabel="discharged mass [kg]",
+                         legend=dict(fontsize=8), layout=True)
 
 
 def pressure_csv(items, path):
@@ -115,11 +112,8 @@ def mean_pressure_png(csv_path, png_path):
         sel = d["bottom"] == k
         ax.plot(d["t"][sel], d["p_mean"][sel], color=f"C{k}", label=b)
     ax.axvline(0.0, color="k", lw=0.5)
-    ax.set_xlabel("time since opening [s]")
-    ax.set_ylabel("mean normal pressure on the bottom [Pa]")
-    ax.legend()
-    fig.tight_layout()
-    return save_png(fig, png_path)
+    return finish_figure(fig, ax, png_path, xlabel="time since opening [s]",
+                         ylabel="mean normal pressure on the bottom [Pa]", legend={}, layout=True)
 
 
 def pattern_csv(items, path):

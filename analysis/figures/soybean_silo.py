@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from analysis import io  # noqa: E402
 from analysis import soybean_silo as A  # noqa: E402
-from analysis.figures.common import save_png  # noqa: E402
+from analysis.figures.common import finish_figure, save_png  # noqa: E402
 
 
 def _name(tube: bool) -> str:
@@ -37,11 +37,9 @@ def discharge_figure(cases, fig_dir):
     for tube, path in csvs:
         d = io.read_csv(path)
         ax.plot(d["t"], d["discharged_mass"], label="with tube" if tube else "without tube")
-    ax.set_xlabel("time since opening [s]")
-    ax.set_ylabel("discharged mass [kg]")
-    ax.legend()
-    fig.tight_layout()
-    return [p for _, p in csvs] + [save_png(fig, os.path.join(fig_dir, "discharge.png"))]
+    return [p for _, p in csvs] + [finish_figure(fig, ax, os.path.join(fig_dir, "discharge.png"),
+                                                 xlabel="time since opening [s]", ylabel="discharged mass [kg]",
+                                                 legend={}, layout=True)]
 
 
 def pressure_time_figure(cases, fig_dir):
@@ -60,12 +58,10 @@ def pressure_time_figure(cases, fig_dir):
         for k, zc in enumerate(c["band_centres_m"]):
             ax.plot(d["t"], d[f"P_band{k}"], lw=0.8, label=f"H{k + 1} ({1e3 * zc:.0f} mm)")
         ax.axvline(0.0, color="k", lw=0.5, ls=":")
-        ax.set_xlabel("time since opening [s]")
-        ax.set_ylabel("wall normal pressure [Pa]")
-        ax.set_title("with tube" if c["tube"] else "without tube")
-        ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        out += [path, save_png(fig, os.path.join(fig_dir, f"wall_pressure_time_{_name(c['tube'])}.png"))]
+        out += [path, finish_figure(fig, ax, os.path.join(fig_dir, f"wall_pressure_time_{_name(c['tube'])}.png"),
+                                    xlabel="time since opening [s]", ylabel="wall normal pressure [Pa]",
+                                    title="with tube" if c["tube"] else "without tube",
+                                    legend=dict(fontsize=7, ncol=2), layout=True)]
     return out
 
 
@@ -87,11 +83,9 @@ def pressure_band_figure(cases, fig_dir):
         line, = ax.plot(d[f"P_static_{n}"], 1e3 * d["band_centre"], "o-", label=f"static, {lab}")
         ax.plot(d[f"P_dynamic_max_{n}"], 1e3 * d["band_centre"], "s--", color=line.get_color(),
                 label=f"max. discharge, {lab}")
-    ax.set_xlabel("wall normal pressure [Pa]")
-    ax.set_ylabel("band centre height [mm]")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    return [path, save_png(fig, os.path.join(fig_dir, "wall_pressure_bands.png"))]
+    return [path, finish_figure(fig, ax, os.path.join(fig_dir, "wall_pressure_bands.png"),
+                                xlabel="wall normal pressure [Pa]", ylabel="band centre height [mm]",
+                                legend=dict(fontsize=7), layout=True)]
 
 
 def mfi_figure(cases, fig_dir):
@@ -112,11 +106,8 @@ def mfi_figure(cases, fig_dir):
         d = io.read_csv(os.path.join(fig_dir, f"mfi_time_{_name(c['tube'])}.csv"))
         ax.plot(d["t"], d["mfi"], "o-", ms=3, label="with tube" if c["tube"] else "without tube")
     ax.axhline(A.MFI_THRESHOLD, color="k", lw=0.8, ls="--", label=f"MFI = {A.MFI_THRESHOLD:g}")
-    ax.set_xlabel("time since opening [s]")
-    ax.set_ylabel("MFI = v_wall / v_centre")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    out.append(save_png(fig, os.path.join(fig_dir, "mfi_time.png")))
+    out.append(finish_figure(fig, ax, os.path.join(fig_dir, "mfi_time.png"), xlabel="time since opening [s]",
+                             ylabel="MFI = v_wall / v_centre", legend=dict(fontsize=8), layout=True))
     return out
 
 
