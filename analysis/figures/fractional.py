@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 
-from .. import fractional
+from .. import fractional, io
 
 #: Orders and nondimensional λ of the family (α = 1, λ = 0: mass flow; α = 0.58,
 #: λ = 2.1: the paper's blockade point).
@@ -23,11 +23,6 @@ FAMILY_N = 1000
 CSV_NAME = "fractional_solution_family.csv"
 PNG_NAME = "fractional_solution_family.png"
 CSV_COLUMNS = ("alpha", "lam", "t_star", "h_over_h_bed")
-
-
-def _tmp_path(out_dir, final_name):
-    """Temporary name next to the final file (same file system, so os.replace is atomic)."""
-    return os.path.join(out_dir, f".{final_name}.{os.getpid()}.tmp")
 
 
 def write_solution_family_csv(path, alphas=FAMILY_ALPHAS, lambdas=FAMILY_LAMBDAS,
@@ -50,22 +45,15 @@ def write_solution_family_csv(path, alphas=FAMILY_ALPHAS, lambdas=FAMILY_LAMBDAS
         The CSV path.  Columns: alpha [-], lam [-], t_star [-], h_over_h_bed [-].
     """
     path = os.fspath(path)
-    tmp = _tmp_path(os.path.dirname(path) or ".", os.path.basename(path))
-    try:
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(CSV_COLUMNS)
-            for lam in lambdas:
-                for alpha in alphas:
-                    t, h = fractional.solve_oscillator(alpha, lam, n, T=1.0, h_bed=1.0)
-                    for ti, hi in zip(t, h):
-                        w.writerow((repr(float(alpha)), repr(float(lam)),
-                                    repr(float(ti)), repr(float(hi))))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with io.atomic_write(path) as tmp, open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for lam in lambdas:
+            for alpha in alphas:
+                t, h = fractional.solve_oscillator(alpha, lam, n, T=1.0, h_bed=1.0)
+                for ti, hi in zip(t, h):
+                    w.writerow((repr(float(alpha)), repr(float(lam)),
+                                repr(float(ti)), repr(float(hi))))
     return path
 
 
@@ -109,14 +97,8 @@ def draw_solution_family_png(csv_path, png_path):
     axes[0].set_ylabel("h / h_bed [-]")
     axes[0].legend(loc="upper right", fontsize="small")
     png_path = os.fspath(png_path)
-    tmp = _tmp_path(os.path.dirname(png_path) or ".", os.path.basename(png_path))
-    try:
+    with io.atomic_write(png_path) as tmp:
         fig.savefig(tmp, dpi=120, format="png")
-        os.replace(tmp, png_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
     return png_path
 
 
