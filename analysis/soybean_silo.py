@@ -46,6 +46,13 @@ DISCHARGE_TIME_SEED_SPREAD = 0.078
 #: every settled bed we measured was flat: -7 to +3 deg (pour and lattice, docs/soybean_silo.md)
 HEAP_MIN_DEG = 10.0
 
+
+def _regime_criterion(side: str) -> str:
+    """The test of a flow-regime claim: the mean MFI after the start-up lies ``side``
+    ("above": mass flow, "below": funnel flow) the seed's threshold."""
+    return f"mean MFI over t > {MFI_STARTUP_S:g} s after the opening {side} {MFI_THRESHOLD:g} (the seed's threshold)"
+
+
 PAPER = {
     "discharge_time_no_tube_s": P.PaperValue(
         8.0, "s", "seed 001, Sec. 3.3: last frame of the discharge, Figs. 3-4 (t = 0, 2, 4, 6, 8 s); "
@@ -74,12 +81,10 @@ PAPER = {
         "(60-100 mm, pressure_band_edges_mm after Fig. 17): only that band's centre lies within"),
     "regime_no_tube": P.PaperClaim(
         "mass flow without the tube (MFI > 0.3 from 2 to 5 s)", "seed 001, Sec. 4.1, eq. 8, Fig. 14",
-        criterion=f"mean MFI over t > {MFI_STARTUP_S:g} s after the opening above {MFI_THRESHOLD:g} "
-        "(the seed's threshold)"),
+        criterion=_regime_criterion("above")),
     "regime_tube": P.PaperClaim(
         "funnel flow with the tube (MFI < 0.3 throughout)", "seed 001, Sec. 4.1, eq. 8, Fig. 16",
-        criterion=f"mean MFI over t > {MFI_STARTUP_S:g} s after the opening below {MFI_THRESHOLD:g} "
-        "(the seed's threshold)"),
+        criterion=_regime_criterion("below")),
     "outlet_flows": P.PaperClaim(
         "the outlet flows until the silo is empty", "seed 001, Sec. 3.3, Figs. 7-8 (outflow mass)",
         criterion=f"no pause in the outflow longer than {100 * INTERMITTENT_PAUSE_FRACTION:g} % of the "
