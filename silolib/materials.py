@@ -162,3 +162,31 @@ def series_material_constants(grain_grain: float, grain_wall: float) -> tuple[fl
     if grain_wall >= kg * (1 - RIGID_TOLERANCE):
         return kg, RIGID_WALL_FACTOR * kg
     return kg, kg * grain_wall / (kg - grain_wall)
+
+
+VISCEL_CONSTANTS = ("kn", "ks", "cn", "cs")   # YADE ViscElMat: [N/m], [N/m], [N s/m], [N s/m]
+
+
+def viscel_material_constants(grain_grain: dict, grain_wall: dict) -> tuple[dict, dict]:
+    """ViscElMat constants (grain, wall) that give the wanted contact constants.
+
+    ``grain_grain`` and ``grain_wall`` hold the contact values kn [N/m], ks [N/m],
+    cn [N s/m] and, when there is tangential damping, cs [N s/m] of the grain-grain and
+    grain-wall contacts; each name is turned into the two materials' values by
+    :func:`series_material_constants`.  A cs given on neither side is 0 on both
+    materials (no tangential damping); given on one side, it is needed on the other.
+    """
+    damped = "cs" in grain_grain or "cs" in grain_wall
+    names = VISCEL_CONSTANTS if damped else VISCEL_CONSTANTS[:3]
+    for side, pair in (("grain_grain", grain_grain), ("grain_wall", grain_wall)):
+        unknown = set(pair) - set(VISCEL_CONSTANTS)
+        missing = set(names) - set(pair)
+        if unknown or missing:
+            raise ValueError(f"{side}: expected kn, ks, cn (and cs) contact constants; "
+                             f"unknown {sorted(unknown)}, missing {sorted(missing)}")
+    grain, wall = {}, {}
+    for name in names:
+        grain[name], wall[name] = series_material_constants(grain_grain[name], grain_wall[name])
+    if not damped:
+        grain["cs"] = wall["cs"] = 0.0
+    return grain, wall

@@ -326,6 +326,23 @@ def test_series_material_constants():
         materials.series_material_constants(1e4, 3e4)
 
 
+def test_viscel_material_constants():
+    gg = dict(kn=1e4, ks=3e3, cn=0.5, cs=0.1)
+    gw = dict(kn=1.5e4, ks=3e3, cn=0.8, cs=0.15)
+    grain, wall = materials.viscel_material_constants(gg, gw)
+    for name in ("kn", "ks", "cn", "cs"):   # YADE's series rule gives the contact values back
+        assert grain[name] / 2 == pytest.approx(gg[name])
+        assert grain[name] * wall[name] / (grain[name] + wall[name]) == pytest.approx(gw[name])
+    grain, wall = materials.viscel_material_constants(dict(kn=1e4, ks=3e3, cn=0.5), dict(kn=1e4, ks=3e3, cn=0.5))
+    assert grain["cs"] == wall["cs"] == 0.0
+    with pytest.raises(ValueError, match="grain_wall: .*missing \\['cn'\\]"):
+        materials.viscel_material_constants(gg, dict(kn=1e4, ks=3e3, cs=0.15))
+    with pytest.raises(ValueError, match="grain_grain: .*unknown \\['kt'\\]"):
+        materials.viscel_material_constants(dict(gg, kt=1.0), gw)
+    with pytest.raises(ValueError, match="grain_wall: .*missing \\['cs'\\]"):   # cs on one side only
+        materials.viscel_material_constants(gg, dict(kn=1e4, ks=3e3, cn=0.5))
+
+
 def test_rumpf_round_trip_and_capillary_force():
     F = materials.rumpf_bridge_force(10.6e3, 7.5e-3, 0.4)
     assert F == pytest.approx(10.6e3 * 7.5e-3 ** 2 * 0.4 / 0.6)

@@ -17,14 +17,15 @@ import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yade  # noqa: E402
-from yade.wrapper import ViscElMat, ViscElCapMat  # noqa: E402
+from yade.wrapper import ViscElCapMat  # noqa: E402
 
 from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry import slot_silo  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, labelled  # noqa: E402
+from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, engine_list, labelled,  # noqa: E402
+                                         viscel_materials)
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
@@ -40,18 +41,14 @@ def materials_for(p, m_mean):
     """Grain and wall materials giving the wanted contact constants (series rule)."""
     kn_contact = p.young_modulus_Pa * p.grain_diameter_m / 2.0       # kn = E d/2 (E r)
     ks_contact = p.tangential_stiffness_ratio * kn_contact
-    kn_g, kn_w = materials.series_material_constants(kn_contact, kn_contact)
-    ks_g, ks_w = materials.series_material_constants(ks_contact, ks_contact)
     cn_gg = materials.dashpot_from_restitution(p.restitution_grain, kn_contact, m_mean / 2)
     cn_gw = materials.dashpot_from_restitution(p.restitution_wall, kn_contact, m_mean)
-    cn_g, cn_w = materials.series_material_constants(cn_gg, min(cn_gw, 2 * cn_gg))
+    grain_grain = dict(kn=kn_contact, ks=ks_contact, cn=cn_gg)
+    grain_wall = dict(kn=kn_contact, ks=ks_contact, cn=min(cn_gw, 2 * cn_gg))
     # rolling: YADE combines mR as 2/(1/mR_1 + 1/mR_2) with a zero side dropped, so the same
     # value on both materials gives c_r on grain-grain and grain-wall contacts alike
-    rolling = dict(mR=p.rolling_damping_m_s, mRtype=1)
-    common = dict(kn=kn_g, ks=ks_g, cn=cn_g, cs=0.0, density=p.grain_density_kg_m3,
-                  frictionAngle=math.atan(p.friction_grain), **rolling)
-    wall = dict(kn=kn_w, ks=ks_w, cn=cn_w, cs=0.0, density=1000.0,
-                frictionAngle=math.atan(p.friction_wall), **rolling)
+    common = dict(grain_density_kg_m3=p.grain_density_kg_m3, friction_grain=p.friction_grain,
+                  friction_wall=p.friction_wall, mR=p.rolling_damping_m_s, mRtype=1)
     if p.cohesion_over_cmax > 0:
         d = p.grain_diameter_m
         force = materials.rumpf_bridge_force(p.cohesion_over_cmax * p.cohesion_max_Pa, d,
@@ -59,12 +56,12 @@ def materials_for(p, m_mean):
         gamma = materials.surface_tension_for_force(force, d / 2, p.contact_angle_deg)
         cap = dict(Capillar=True, Vb=p.bridge_volume_rel * math.pi / 6 * d ** 3, gamma=gamma,
                    theta=p.contact_angle_deg, CapillarType=p.capillary_model)  # YADE: theta in degrees
-        grain = ViscElCapMat(**common, **cap)
-        wallm = ViscElCapMat(**wall, **cap)
+        grain, wallm = viscel_materials(grain_grain, grain_wall, material=ViscElCapMat, **common, **cap)
         law = "capillary"
         info = dict(bridge_force_N=force, surface_tension_N_per_m=gamma)
     else:
-        grain, wallm, law, info = ViscElMat(**common), ViscElMat(**wall), "linear", {}
+        grain, wallm = viscel_materials(grain_grain, grain_wall, **common)
+        law, info = "linear", {}
     info.update(kn_contact_N_per_m=kn_contact, cn_grain_grain_N_s_per_m=cn_gg)
     return grain, wallm, law, kn_contact, info
 

@@ -16,15 +16,15 @@ import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yade  # noqa: E402
-from yade.wrapper import ViscElMat  # noqa: E402
 
 from analysis import io  # noqa: E402
 from analysis.silo_bottoms_2d import ARCH_MIN_GRAINS  # noqa: E402  (grains over an outlet for an arch)
-from silolib import materials, particles  # noqa: E402
+from silolib import particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, group_force, labelled  # noqa: E402
+from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, engine_list, group_force,  # noqa: E402
+                                         labelled, viscel_materials)
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
@@ -48,16 +48,13 @@ def materials_for(p):
     wall = rigid, so grain–wall = 2 × grain–grain for kn and cn)."""
     kn_gw, ks_gw = p.wall_contact_stiffness()
     damp = p.contact_damping()
-    kn_g, kn_w = materials.series_material_constants(p.kn_grain_N_m, kn_gw)
-    ks_g, ks_w = materials.series_material_constants(p.ks_grain_N_m, ks_gw)
-    cn_g, cn_w = materials.series_material_constants(damp["cn_grain"], min(damp["cn_wall"], 2 * damp["cn_grain"]))
-    grain = ViscElMat(kn=kn_g, ks=ks_g, cn=cn_g, cs=0.0, density=p.density_kg_m3,
-                      frictionAngle=math.atan(p.friction_grain), label="grain")
-    wall = ViscElMat(kn=kn_w, ks=ks_w, cn=cn_w, cs=0.0, density=1000.0,
-                     frictionAngle=math.atan(p.friction_wall), label="wall")
+    cn_gw = min(damp["cn_wall"], 2 * damp["cn_grain"])
+    grain, wall = viscel_materials(dict(kn=p.kn_grain_N_m, ks=p.ks_grain_N_m, cn=damp["cn_grain"]),
+                                   dict(kn=kn_gw, ks=ks_gw, cn=cn_gw), grain_density_kg_m3=p.density_kg_m3,
+                                   friction_grain=p.friction_grain, friction_wall=p.friction_wall)
     info = dict(kn_grain_contact_N_per_m=p.kn_grain_N_m, kn_wall_contact_N_per_m=kn_gw,
                 ks_wall_contact_N_per_m=ks_gw, cn_grain_contact_N_s_per_m=damp["cn_grain"],
-                cn_wall_contact_N_s_per_m=min(damp["cn_wall"], 2 * damp["cn_grain"]),
+                cn_wall_contact_N_s_per_m=cn_gw,
                 damping_ratio_seed_grain=damp["zeta_seed_grain"],
                 damping_ratio_seed_wall=damp["zeta_seed_wall"])
     return grain, wall, info

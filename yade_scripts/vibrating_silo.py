@@ -15,14 +15,14 @@ import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yade  # noqa: E402
-from yade.wrapper import HarmonicMotionEngine, ViscElMat  # noqa: E402
+from yade.wrapper import HarmonicMotionEngine  # noqa: E402
 
 from analysis import io  # noqa: E402
-from silolib import materials, particles  # noqa: E402
+from silolib import particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import vibrating_panel_box  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, viscel_materials  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import StopRule  # noqa: E402
 
@@ -65,14 +65,10 @@ def materials_for(p):
     """ViscEl grain and wall materials giving the pair constants of
     :meth:`VibratingSiloParams.contact_constants` through YADE's series rule."""
     c = p.contact_constants()
-    kn_g, kn_w = materials.series_material_constants(c["kn"], c["kn"])
-    ks_g, ks_w = materials.series_material_constants(c["ks"], c["ks"])
-    cn_g, cn_w = materials.series_material_constants(c["cn_gg"], c["cn_gw"])
-    cs_g, cs_w = materials.series_material_constants(c["cs_gg"], c["cs_gw"])
-    grain = ViscElMat(kn=kn_g, ks=ks_g, cn=cn_g, cs=cs_g, density=p.grain_density_kg_m3,
-                      frictionAngle=math.atan(p.friction_grain), label="grain")
-    wall = ViscElMat(kn=kn_w, ks=ks_w, cn=cn_w, cs=cs_w, density=1000.0,
-                     frictionAngle=math.atan(p.friction_wall), label="wall")
+    grain, wall = viscel_materials(dict(kn=c["kn"], ks=c["ks"], cn=c["cn_gg"], cs=c["cs_gg"]),
+                                   dict(kn=c["kn"], ks=c["ks"], cn=c["cn_gw"], cs=c["cs_gw"]),
+                                   grain_density_kg_m3=p.grain_density_kg_m3,
+                                   friction_grain=p.friction_grain, friction_wall=p.friction_wall)
     return grain, wall, c
 
 

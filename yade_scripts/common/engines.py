@@ -14,12 +14,13 @@ from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
                           Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys,
                           Law2_ScGeom_ViscElCapPhys_Basic,
                           Ip2_FrictMat_FrictMat_MindlinPhys, Law2_ScGeom_MindlinPhys_Mindlin,
-                          MatchMaker)
+                          MatchMaker, ViscElMat)
 
-from silolib import particles
+from silolib import materials, particles
 from silolib.constants import GRAVITY
 
 CONTACT_LAWS = ("linear", "capillary", "hertz_mindlin")
+WALL_DENSITY_KG_M3 = 1000.0   # the walls are fixed facets: their mass is never used
 
 
 def omega():
@@ -138,6 +139,26 @@ def labelled(label: str):
         raise ValueError(f"label: {len(found)} engines or functors labelled {label!r} in the engine list "
                          f"(labels: {', '.join(labels) or 'none'})")
     return found[0]
+
+
+def viscel_materials(grain_grain: dict, grain_wall: dict, *, grain_density_kg_m3: float,
+                     friction_grain: float, friction_wall: float, material=ViscElMat, **options):
+    """Grain and wall materials (labels ``"grain"``, ``"wall"``) of the linear
+    spring-dashpot law whose contacts have the constants ``grain_grain`` and
+    ``grain_wall`` (kn [N/m], ks [N/m], cn [N s/m], optional cs [N s/m]; YADE combines
+    the two materials' values in series: :func:`silolib.materials.viscel_material_constants`).
+
+    Friction angles atan(μ) of the friction coefficients ``friction_grain`` and
+    ``friction_wall`` (YADE's default takes the smaller angle of a pair: give the
+    engine list ``friction_pairs`` as well); the wall density is ``WALL_DENSITY_KG_M3``.
+    ``material``: ``ViscElMat``, or ``ViscElCapMat`` for liquid bridges; ``options``:
+    further keywords given to both (rolling ``mR``, ``mRtype``; the bridges' ``Capillar``,
+    ``Vb``, ``gamma``, ``theta``, ``CapillarType``)."""
+    grain, wall = materials.viscel_material_constants(grain_grain, grain_wall)
+    return (material(**grain, density=grain_density_kg_m3, frictionAngle=math.atan(friction_grain),
+                     label="grain", **options),
+            material(**wall, density=WALL_DENSITY_KG_M3, frictionAngle=math.atan(friction_wall),
+                     label="wall", **options))
 
 
 def add_mesh(mesh, material, *, groups=None) -> dict:
