@@ -23,8 +23,8 @@ from silolib import particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, engine_list, group_force,  # noqa: E402
-                                         labelled, viscel_materials)
+from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, bodies_in_scene, engine_list,  # noqa: E402
+                                         group_force, labelled, viscel_materials)
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
@@ -224,10 +224,7 @@ def main():
     def arch_snapshot(j):
         xc = centres_x[j]
         rows = []
-        for i in outflow.grain_ids:
-            b = O.bodies[i]
-            if b is None:
-                continue
+        for i, b in bodies_in_scene(outflow.grain_ids, O.bodies):
             q = b.state.pos
             if (q[0] - xc) ** 2 + q[2] ** 2 < arch_radius ** 2:
                 rows.append((len(arch_snaps), i, q[0], q[2], b.shape.radius))

@@ -28,7 +28,7 @@ from silolib.geometry.cylinder import (clip_to_sector, conical_silo, holed_tube,
 from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
 from silolib.pouring import hertz_impact_overlap, inlet_column_height, place_clumps_in_column  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, engine_list, labelled  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, bodies_in_scene, engine_list, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
@@ -256,10 +256,7 @@ def main():
         if O.time + 1e-12 < snaps["next"]:
             return float(len(snaps["t"]))
         snaps["next"] = O.time + run["snapshot_period_s"]
-        for i in sorted(outflow.grain_ids):
-            bd = O.bodies[i]
-            if bd is None:
-                continue
+        for i, bd in bodies_in_scene(sorted(outflow.grain_ids), O.bodies):
             x = bd.state.pos
             if abs(x[1]) < slice_half and x[2] > -0.02:
                 v = bd.state.vel

@@ -22,7 +22,8 @@ from silolib import particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import vibrating_panel_box  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, viscel_materials  # noqa: E402
+from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, bodies_in_scene, engine_list,  # noqa: E402
+                                         viscel_materials)
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import StopRule  # noqa: E402
 
@@ -82,10 +83,7 @@ class GrainSnapshot:
         O = self.O
         if O.iter != self._iter:
             rows = []
-            for i in self.ids:
-                b = O.bodies[i]
-                if b is None:
-                    continue
+            for _, b in bodies_in_scene(self.ids, O.bodies):
                 s = b.state
                 rows.append((s.pos[0], s.pos[1], s.pos[2], s.vel[0], s.vel[1], s.vel[2], s.mass,
                              b.shape.radius))

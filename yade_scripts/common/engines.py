@@ -196,6 +196,16 @@ def add_spheres(centres, radii, material, *, in_plane: bool = False, allow_overl
     return ids
 
 
+def bodies_in_scene(ids, bodies=None):
+    """(id, body) of each of ``ids`` still in the scene, in the order of ``ids`` (an
+    erased body reads as None in ``O.bodies``, the current scene's unless ``bodies``)."""
+    bodies = omega().bodies if bodies is None else bodies
+    for i in ids:
+        b = bodies[i]
+        if b is not None:
+            yield i, b
+
+
 def group_force(ids) -> np.ndarray:
     """Sum of the contact forces [N] on the bodies ``ids`` (e.g. the facets of one group)."""
     O = omega()
@@ -272,13 +282,9 @@ class Outflow:
         called (before anything is erased) for a grain below the exit level while the
         outlet is still closed (``counting`` False): the run loop raises there (a leak)."""
         O = omega()
-        bodies = O.bodies
         gone = []
         z_outlet, z_exit, passed = self.z_outlet, self.z_exit, self.passed_outlet_plane
-        for i in self.grain_ids:
-            b = bodies[i]
-            if b is None:
-                continue
+        for i, b in bodies_in_scene(self.grain_ids, O.bodies):
             pos = b.state.pos
             z = pos[2]
             if z < z_outlet:

@@ -36,6 +36,7 @@ from yade import utils
 from analysis import io
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
+from yade_scripts.common.engines import bodies_in_scene
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -421,11 +422,8 @@ class BlowUpGuard:
         if self.box is not None and self.grain_ids is not None:
             lo, hi = self.box
             (x0, y0, z0), (x1, y1, z1) = lo, hi
-            below, exempt, bodies = self.allowed_below_z, self.exempt, O.bodies
-            for i in self.grain_ids:
-                b = bodies[i]
-                if b is None:
-                    continue
+            below, exempt = self.allowed_below_z, self.exempt
+            for i, b in bodies_in_scene(self.grain_ids, O.bodies):
                 p = b.state.pos
                 x, y, z = p[0], p[1], p[2]
                 if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1:
@@ -440,9 +438,8 @@ class BlowUpGuard:
 
     def _bodies(self, O):
         ids = self.grain_ids if self.grain_ids is not None else range(len(O.bodies))
-        for i in ids:
-            b = O.bodies[i]
-            if b is not None and not b.isClumpMember and b.dynamic:
+        for i, b in bodies_in_scene(ids, O.bodies):
+            if not b.isClumpMember and b.dynamic:
                 yield i, b
 
     def _non_finite(self, O) -> str:
