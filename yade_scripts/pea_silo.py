@@ -26,7 +26,7 @@ from silolib.geometry import slot_silo  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, engine_list, labelled,  # noqa: E402
                                          viscel_materials)
-from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.runner import BlowUpGuard, run_scene  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
 OVERFILL = 1.15           # grains generated / grains estimated for the bed (trimmed after settling)
@@ -71,14 +71,10 @@ def particles_solid_fraction():
     return SOLID_FRACTION_ESTIMATE
 
 
-def main():
+def main(ctx):
     # ---- parameters ---------------------------------------------------------------
-    ctx = start("pea_silo")
-    if ctx is None:
-        return
     p, run = ctx.params, ctx.run_options
     O = yade.wrapper.Omega()
-    O.reset()
 
     # ---- grains (sizes and a loose lattice above the outlet) -----------------------
     n_grains = int(math.ceil(OVERFILL * p.estimated_grain_count()))
@@ -206,4 +202,4 @@ def main():
                                          fill_height_m=fill_top, **mat_info))
 
 
-main_guard(main)
+run_scene("pea_silo", main)

@@ -25,7 +25,7 @@ from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments  # 
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, bodies_in_scene, engine_list,  # noqa: E402
                                          group_force, labelled, viscel_materials)
-from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.runner import BlowUpGuard, run_scene  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
 FACET_DEPTH_M = 0.02         # depth (y) of the wall facets; discs sit at its middle
@@ -60,14 +60,10 @@ def materials_for(p):
     return grain, wall, info
 
 
-def main():
+def main(ctx):
     # ---- parameters ---------------------------------------------------------------
-    ctx = start("silo_bottoms_2d")
-    if ctx is None:
-        return
     p, run = ctx.params, ctx.run_options
     O = yade.wrapper.Omega()
-    O.reset()
     W, n_out, w_out, angle = p.silo_width_m, p.n_outlets, p.outlet_width_m, p.hopper_angle_deg
     cell = W / n_out
     y_mid = 0.5 * FACET_DEPTH_M
@@ -303,4 +299,4 @@ def main():
                                          n_snapshots=len(snaps), **mat_info))
 
 
-main_guard(main)
+run_scene("silo_bottoms_2d", main)

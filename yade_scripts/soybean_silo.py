@@ -29,7 +29,7 @@ from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
 from silolib.pouring import hertz_impact_overlap, inlet_column_height, place_clumps_in_column  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import Outflow, add_mesh, bodies_in_scene, engine_list, labelled  # noqa: E402
-from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.runner import BlowUpGuard, run_scene  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
 GSTS_INTERVAL = 10           # steps between two time-step updates
@@ -88,14 +88,10 @@ def rolling_stiffness(p, r_member):
     return 2.25 * p.rolling_friction ** 2 * kn * r_member ** 2, kn
 
 
-def main():
+def main(ctx):
     # ---- parameters --------------------------------------------------------------------
-    ctx = start("soybean_silo")
-    if ctx is None:
-        return
     p, run = ctx.params, ctx.run_options
     O = yade.wrapper.Omega()
-    O.reset()
     rng = np.random.default_rng(p.seed)
     load_start = os.getloadavg()   # the machine is shared: cost numbers need the load beside them
 
@@ -417,4 +413,4 @@ def main():
                 pour_speed_m_s=v_pour, tubular_filling=bool(p.tubular_filling)) if pouring else {})))
 
 
-main_guard(main)
+run_scene("soybean_silo", main)

@@ -24,7 +24,7 @@ from silolib.geometry.box import vibrating_panel_box  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, bodies_in_scene, engine_list,  # noqa: E402
                                          viscel_materials)
-from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
+from yade_scripts.common.runner import BlowUpGuard, run_scene  # noqa: E402
 from yade_scripts.common.stopping import StopRule  # noqa: E402
 
 WALLS = ("xmin", "xmax", "ymin", "ymax")
@@ -92,14 +92,10 @@ class GrainSnapshot:
         return self._data
 
 
-def main():
+def main(ctx):
     # ---- parameters ---------------------------------------------------------------
-    ctx = start("vibrating_silo")
-    if ctx is None:
-        return
     p = ctx.params
     O = yade.wrapper.Omega()
-    O.reset()
 
     # ---- grains: sizes, batches ----------------------------------------------------
     diam = particles.truncated_gaussian_diameters(p.grain_diameter_m, p.grain_size_rel_std,
@@ -261,4 +257,4 @@ def main():
         orifice_area_m2=float(math.pi / 4 * p.orifice_diameter_m ** 2)))
 
 
-main_guard(main)
+run_scene("vibrating_silo", main)

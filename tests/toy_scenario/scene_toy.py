@@ -12,16 +12,12 @@ from yade.wrapper import ViscElMat  # noqa: E402
 from analysis import io  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from yade_scripts.common.engines import engine_list  # noqa: E402
-from yade_scripts.common.runner import main_guard, start  # noqa: E402
+from yade_scripts.common.runner import run_scene  # noqa: E402
 
 
-def main():
-    ctx = start("toy")
-    if ctx is None:
-        return
+def main(ctx):
     p = ctx.params
     O = yade.wrapper.Omega()
-    O.reset()
     mat = O.materials.append(ViscElMat(kn=1e4, ks=1e4, cn=0.0, cs=0.0, density=1000.0))
     ids = [O.bodies.append(utils.sphere((3 * p.radius_m * k, 0.0, p.drop_height_m), p.radius_m, material=mat))
            for k in range(p.n_spheres)]
@@ -35,4 +31,4 @@ def main():
     ctx.finish(attrs=dict(drop_height_m=p.drop_height_m))
 
 
-main_guard(main)
+run_scene("toy", main)

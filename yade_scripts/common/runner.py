@@ -3,7 +3,7 @@ progress line, and the phase loop that every scenario script uses.
 
 Order of use in a scenario script (sections as in a Dedalus example)::
 
-    ctx = start("pea_silo")                 # parameters, settings, paths; None if complete
+    def main(ctx):                          # ctx: parameters, settings, paths; empty scene
     ... build the scene from silolib meshes and particles ...
     O.engines = engine_list(...)            # includes the PyRunner that calls ctx.tick()
     ctx.outflow, ctx.guard = Outflow(...), BlowUpGuard(...)
@@ -14,6 +14,8 @@ Order of use in a scenario script (sections as in a Dedalus example)::
     rule = StopRule(ctx.outflow, ...)       # yade_scripts.common.stopping, at the opening
     ctx.run_phase("discharge", duration_s=..., until=rule.until)
     ctx.finish(fields={...}, attrs={...})   # HDF5 written atomically, completed=True
+
+    run_scene("pea_silo", main)             # at the bottom: skips a complete run, exit status
 
 The fields a scene sets or reads are declared (and documented) in
 :meth:`RunContext.__init__`.
@@ -519,6 +521,19 @@ def start(scenario: str) -> RunContext | None:
     except SkipRun as s:
         sys.stderr.write(f"[{scenario}] complete run file exists, skipped: {s}\n")
         return None
+
+
+def run_scene(scenario: str, build):
+    """Run a scenario's scene script: the run context (:func:`start`; nothing more when
+    the run file is already complete), an empty YADE scene (``O.reset()``), then
+    ``build(ctx)``, which builds the scene and runs its phases; errors as in
+    :func:`main_guard`."""
+    def main():
+        ctx = start(scenario)
+        if ctx is not None:
+            yade.wrapper.Omega().reset()
+            build(ctx)
+    main_guard(main)
 
 
 def main_guard(fn):
