@@ -14,12 +14,13 @@ from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
                           Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys,
                           Law2_ScGeom_ViscElCapPhys_Basic,
                           Ip2_FrictMat_FrictMat_MindlinPhys, Law2_ScGeom_MindlinPhys_Mindlin,
-                          MatchMaker)
+                          MatchMaker, ViscElMat)
 
-from silolib import particles
+from silolib import materials, particles
 from silolib.constants import GRAVITY
 
 CONTACT_LAWS = ("linear", "capillary", "hertz_mindlin")
+WALL_DENSITY_KG_M3 = 1000.0   # the walls are fixed facets: their mass is never used
 
 
 def omega():
@@ -140,6 +141,26 @@ def labelled(label: str):
     return found[0]
 
 
+def viscel_materials(grain_grain: dict, grain_wall: dict, *, grain_density_kg_m3: float,
+                     friction_grain: float, friction_wall: float, material=ViscElMat, **options):
+    """Grain and wall materials (labels ``"grain"``, ``"wall"``) of the linear
+    spring-dashpot law whose contacts have the constants ``grain_grain`` and
+    ``grain_wall`` (kn [N/m], ks [N/m], cn [N s/m], optional cs [N s/m]; YADE combines
+    the two materials' values in series: :func:`silolib.materials.viscel_material_constants`).
+
+    Friction angles atan(μ) of the friction coefficients ``friction_grain`` and
+    ``friction_wall`` (YADE's default takes the smaller angle of a pair: give the
+    engine list ``friction_pairs`` as well); the wall density is ``WALL_DENSITY_KG_M3``.
+    ``material``: ``ViscElMat``, or ``ViscElCapMat`` for liquid bridges; ``options``:
+    further keywords given to both (rolling ``mR``, ``mRtype``; the bridges' ``Capillar``,
+    ``Vb``, ``gamma``, ``theta``, ``CapillarType``)."""
+    grain, wall = materials.viscel_material_constants(grain_grain, grain_wall)
+    return (material(**grain, density=grain_density_kg_m3, frictionAngle=math.atan(friction_grain),
+                     label="grain", **options),
+            material(**wall, density=WALL_DENSITY_KG_M3, frictionAngle=math.atan(friction_wall),
+                     label="wall", **options))
+
+
 def add_mesh(mesh, material, *, groups=None) -> dict:
     """Turn a :class:`silolib.geometry.Mesh` into fixed facets; returns
     ``{group: [body ids]}`` for every group (and ``"all"``)."""
@@ -173,6 +194,16 @@ def add_spheres(centres, radii, material, *, in_plane: bool = False, allow_overl
             b.state.angVel = yade.Vector3(0.0, b.state.angVel[1], 0.0)
         ids.append(O.bodies.append(b))
     return ids
+
+
+def bodies_in_scene(ids, bodies=None):
+    """(id, body) of each of ``ids`` still in the scene, in the order of ``ids`` (an
+    erased body reads as None in ``O.bodies``, the current scene's unless ``bodies``)."""
+    bodies = omega().bodies if bodies is None else bodies
+    for i in ids:
+        b = bodies[i]
+        if b is not None:
+            yield i, b
 
 
 def group_force(ids) -> np.ndarray:
@@ -251,13 +282,9 @@ class Outflow:
         called (before anything is erased) for a grain below the exit level while the
         outlet is still closed (``counting`` False): the run loop raises there (a leak)."""
         O = omega()
-        bodies = O.bodies
         gone = []
         z_outlet, z_exit, passed = self.z_outlet, self.z_exit, self.passed_outlet_plane
-        for i in self.grain_ids:
-            b = bodies[i]
-            if b is None:
-                continue
+        for i, b in bodies_in_scene(self.grain_ids, O.bodies):
             pos = b.state.pos
             z = pos[2]
             if z < z_outlet:

@@ -3,7 +3,7 @@ progress line, and the phase loop that every scenario script uses.
 
 Order of use in a scenario script (sections as in a Dedalus example)::
 
-    ctx = start("pea_silo")                 # parameters, settings, paths; None if complete
+    def main(ctx):                          # ctx: parameters, settings, paths; empty scene
     ... build the scene from silolib meshes and particles ...
     O.engines = engine_list(...)            # includes the PyRunner that calls ctx.tick()
     ctx.outflow, ctx.guard = Outflow(...), BlowUpGuard(...)
@@ -14,6 +14,8 @@ Order of use in a scenario script (sections as in a Dedalus example)::
     rule = StopRule(ctx.outflow, ...)       # yade_scripts.common.stopping, at the opening
     ctx.run_phase("discharge", duration_s=..., until=rule.until)
     ctx.finish(fields={...}, attrs={...})   # HDF5 written atomically, completed=True
+
+    run_scene("pea_silo", main)             # at the bottom: skips a complete run, exit status
 
 The fields a scene sets or reads are declared (and documented) in
 :meth:`RunContext.__init__`.
@@ -36,6 +38,7 @@ from yade import utils
 from analysis import io
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
+from yade_scripts.common.engines import bodies_in_scene
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -421,11 +424,8 @@ class BlowUpGuard:
         if self.box is not None and self.grain_ids is not None:
             lo, hi = self.box
             (x0, y0, z0), (x1, y1, z1) = lo, hi
-            below, exempt, bodies = self.allowed_below_z, self.exempt, O.bodies
-            for i in self.grain_ids:
-                b = bodies[i]
-                if b is None:
-                    continue
+            below, exempt = self.allowed_below_z, self.exempt
+            for i, b in bodies_in_scene(self.grain_ids, O.bodies):
                 p = b.state.pos
                 x, y, z = p[0], p[1], p[2]
                 if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1:
@@ -440,9 +440,8 @@ class BlowUpGuard:
 
     def _bodies(self, O):
         ids = self.grain_ids if self.grain_ids is not None else range(len(O.bodies))
-        for i in ids:
-            b = O.bodies[i]
-            if b is not None and not b.isClumpMember and b.dynamic:
+        for i, b in bodies_in_scene(ids, O.bodies):
+            if not b.isClumpMember and b.dynamic:
                 yield i, b
 
     def _non_finite(self, O) -> str:
@@ -522,6 +521,19 @@ def start(scenario: str) -> RunContext | None:
     except SkipRun as s:
         sys.stderr.write(f"[{scenario}] complete run file exists, skipped: {s}\n")
         return None
+
+
+def run_scene(scenario: str, build):
+    """Run a scenario's scene script: the run context (:func:`start`; nothing more when
+    the run file is already complete), an empty YADE scene (``O.reset()``), then
+    ``build(ctx)``, which builds the scene and runs its phases; errors as in
+    :func:`main_guard`."""
+    def main():
+        ctx = start(scenario)
+        if ctx is not None:
+            yade.wrapper.Omega().reset()
+            build(ctx)
+    main_guard(main)
 
 
 def main_guard(fn):
