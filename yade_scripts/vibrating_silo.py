@@ -157,28 +157,23 @@ def main(ctx):
 
     mass_in_silo = samplers.mass_in_silo(outflow, "mass of the grains above the bottom plane (z > 0)")
 
-    def wall_shear_rate():
-        """γ̇ = ∂v_x/∂x − ∂v_y/∂y from least-squares linear fits of the grain velocities."""
-        d = in_box()
+    def pure_shear_rate(d):
+        """γ̇ = ∂v_x/∂x − ∂v_y/∂y from least-squares linear fits (through the box axis) of
+        the velocities of the grains ``d`` [1/s]; 0 for fewer than 10 grains."""
         if len(d) < 10:
             return 0.0
         ax = float(np.sum(d[:, 0] * d[:, 3]) / np.sum(d[:, 0] ** 2))
         ay = float(np.sum(d[:, 1] * d[:, 4]) / np.sum(d[:, 1] ** 2))
         return ax - ay
 
-    def lower_half():
-        d = in_box()
-        return d[d[:, 2] < 0.5 * float((d[:, 2] + d[:, 7]).max())] if len(d) else d
+    def wall_shear_rate():
+        return pure_shear_rate(in_box())
 
     def wall_shear_rate_lower_half():
-        """The same pure shear rate from the grains of the lower half of the column only
-        (where the column touches the walls; a vibrated surface layer can detach)."""
-        d = lower_half()
-        if len(d) < 10:
-            return 0.0
-        ax = float(np.sum(d[:, 0] * d[:, 3]) / np.sum(d[:, 0] ** 2))
-        ay = float(np.sum(d[:, 1] * d[:, 4]) / np.sum(d[:, 1] ** 2))
-        return ax - ay
+        """The grains of the lower half of the column only (where the column touches the
+        walls; a vibrated surface layer can detach)."""
+        d = in_box()
+        return pure_shear_rate(d[d[:, 2] < 0.5 * float((d[:, 2] + d[:, 7]).max())] if len(d) else d)
 
     edges = np.linspace(-h, h, PROFILE_BINS + 1)
 
