@@ -373,3 +373,38 @@ def build_report(out_root: str, names) -> list[str]:
 def _write_text(path, text):
     with io.atomic_write(path) as tmp, open(tmp, "w") as f:
         f.write(text)
+
+
+def readme_tables(out_root: str, names) -> str:
+    """Markdown for the README's "current results": one table per scenario with the
+    headline rows that have a paper value (quantity, paper, ours, the reference level's
+    number where stored, verdict), from the same summaries as the report."""
+    out = []
+    for s in names:
+        summary = load_summary(out_root, s)
+        if summary is None:
+            out += [f"### `{s}`", "", "No results stored.", ""]
+            continue
+        ref = pipeline.load_reference(out_root, s)
+        refs = _reference_by_headline(ref) if ref and ref.get("source") != "this results folder" else {}
+        c = pipeline.costs(io.completed_runs(out_root, s))
+        out += [f"### `{s}` — details in `docs/{s}.md`", "",
+                f"Level {summary['level']}: {c['n_runs']} runs, {c['cpu_time_s']:.0f} CPU s"
+                + (f"; reference level: {ref['source']}" if refs else "") + ".", ""]
+        header = "| quantity | paper | ours | " + ("reference | " if refs else "") + "verdict |"
+        out += [header, "|" + "---|" * (header.count("|") - 1)]
+        for r in summary["report"]:
+            if r["verdict"] == paper.NO_PAPER_VALUE:
+                continue
+            value = _fmt(r.get("paper"))
+            src = r.get("source") or ""
+            if src and value.endswith(f" ({src})"):
+                value = value[: -len(src) - 3] + f" ({src.split(':')[0].split(' (')[0]})"
+            cells = [r["quantity"], value, _fmt(r.get("ours"))]
+            if refs:
+                rr = refs.get(r.get("headline"))
+                cells.append("—" if rr is None else f"{_fmt(rr.get('ours'))} ({rr['verdict']})")
+            cells.append(r["verdict"] + (f" ({r['not_resolved_why']})" if r["verdict"] == paper.NOT_RESOLVED else ""))
+            out.append("| " + " | ".join(str(x).replace("|", "/").replace("\n", " ") for x in cells) + " |")
+        out.append("")
+    return "\n".join(out)
