@@ -31,6 +31,7 @@ import sys
 import time
 
 from analysis import costs, io
+from yade_scripts.common import vtk
 from silolib.params import LEVELS, params_for_level, scenario_levels, scenarios
 from silolib.tables import RUN_COLUMNS, level_table, read_sweep_table, read_table, study_table, sweep_table
 
@@ -357,6 +358,11 @@ def main(argv=None):
     ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
     ap.add_argument("--store-study", action="store_true",
                     help="with --study: keep the study's summary in docs/studies/ (measured copy for the report)")
+    ap.add_argument("--vtk", action="store_true",
+                    help="ParaView snapshots of every run (OUT/<scenario>/vtk/<state_id>/<state_id>.pvd): at every "
+                         "phase end and every --vtk-period-s of simulated time (docs/VTK.md)")
+    ap.add_argument("--vtk-period-s", type=float, default=None, metavar="S",
+                    help=f"with --vtk: simulated time between two snapshots [s] (default {vtk.DEFAULT_PERIOD_S})")
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     if a.jobs < 1:
@@ -367,6 +373,20 @@ def main(argv=None):
         ap.error("--dry-run: not with --redraw (--redraw runs nothing already)")
     if a.store_study and not a.study:
         ap.error("--store-study: only with --study NAME")
+    # ParaView snapshots: a run setting handed to the jobs in their environment (no state_id change)
+    if a.vtk_period_s is not None and not a.vtk:
+        ap.error("--vtk-period-s: only with --vtk")
+    if a.vtk and a.redraw:
+        ap.error("--vtk: not with --redraw (--redraw runs nothing)")
+    if a.vtk:
+        try:
+            period = vtk.parse_period(vtk.DEFAULT_PERIOD_S if a.vtk_period_s is None else a.vtk_period_s,
+                                      "--vtk-period-s")
+        except ValueError as e:
+            ap.error(str(e))
+        os.environ[vtk.ENV_PERIOD] = repr(period)   # the jobs inherit it
+    else:
+        os.environ.pop(vtk.ENV_PERIOD, None)        # off unless asked, whatever the shell exported
     a.level = a.level or "quick"
     known = scenarios()
     if a.only:
@@ -403,6 +423,13 @@ def main(argv=None):
             else:
                 jobs = plan_jobs(names, a.level, out, a.force, notes)
             attach_estimates(jobs)
+            if a.vtk and not a.dry_run:   # every snapshot folder, before any job starts (nothing written)
+                for j in jobs:
+                    vtk.check_folder_creatable(vtk.snapshot_dir(j.out, j.scenario, j.params.state_id))
+                n_stored = sum(j.status != "waiting" for j in jobs)
+                if n_stored:
+                    notes.append(f"--vtk: {n_stored} run(s) already complete are not rerun and get no "
+                                 f"snapshots (--force reruns them)")
         except ValueError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2

@@ -34,6 +34,7 @@ import yade
 from yade import utils
 
 from analysis import io
+from yade_scripts.common import vtk
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
 
@@ -128,6 +129,8 @@ class RunContext:
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
         if io.is_complete(self.path, scenario) and not args.force:
             raise SkipRun(self.path)
+        #: ParaView snapshots (:mod:`yade_scripts.common.vtk`, a run setting: $SILO_VTK_PERIOD_S), or None
+        self.vtk = vtk.from_environment(self.out_root, scenario, self.params.state_id)
         # ---- set by the scene (every other field is the run loop's own) ----
         #: :class:`~yade_scripts.common.engines.Outflow` that removes and logs discharged
         #: grains (scanned every tick; its grain balance is checked and stored by finish())
@@ -203,6 +206,8 @@ class RunContext:
             if O.time >= self._next_record - 1e-12:
                 self.sample()
                 self._next_record = O.time + self.settings.record_period_s
+            if self.vtk is not None:
+                self.vtk.periodic()
             if self.guard is not None:
                 if self.outflow is not None:
                     self.guard.exempt = self.outflow.passed_outlet_plane
@@ -278,6 +283,8 @@ class RunContext:
             if self.error is None:
                 O.run()
                 O.wait()
+        if self.vtk is not None:
+            self.vtk.phase_end(name, error=self.error)
         if self.error is not None:
             raise self.error
         if self.guard is not None:
@@ -330,6 +337,8 @@ class RunContext:
                          n_steps=int(O.iter), timestep_s=float(O.dt), n_threads=int(O.numThreads),
                          phases=self.phase_log, host_cores=os.cpu_count())
         all_attrs.update(engine_times(O))
+        if self.vtk is not None:
+            all_attrs.update(self.vtk.attrs(self.out_root))
         if O.trackEnergy:
             all_attrs["energy_terms_J"] = self.energy_terms()
             all_attrs["energy_note"] = ("YADE energy tracker, cumulative since the first phase (also at the "
