@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import io
 import math
 import os
 import re
@@ -132,10 +133,12 @@ def read_collection(path: str) -> list:
 
 
 def _write_index(path: str, entries):
-    rows = [",".join(INDEX_COLUMNS)]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(INDEX_COLUMNS)
     for e in entries:
-        rows.append(",".join(str(e[c]) if not isinstance(e[c], float) else repr(e[c]) for c in INDEX_COLUMNS))
-    _atomic_text(path, "\n".join(rows) + "\n")
+        w.writerow([repr(e[c]) if isinstance(e[c], float) else e[c] for c in INDEX_COLUMNS])
+    _atomic_text(path, buf.getvalue())
 
 
 def read_index(path: str) -> list:
