@@ -338,3 +338,46 @@ def test_collection_lists_files_in_time_order(tmp_path):
         (0.1, 0, "grains_00001.vtu"), (0.1, 1, "walls_00001.vtu"), (0.2, 0, "grains_00002.vtu"),
         (0.2, 1, "walls_00002.vtu"), (0.3, 0, "grains_00000.vtu"), (0.3, 1, "walls_00000.vtu")]
     assert not [n for n in os.listdir(tmp_path) if n != "x.pvd"]   # no temporary left
+
+
+def test_reader_reads_every_encoding_vtk_writes(tmp_path):
+    """read_vtu against VTK's own writer: appended and inline base64, zlib or none."""
+    try:
+        from vtkmodules.vtkCommonCore import vtkDoubleArray, vtkIntArray, vtkPoints
+        from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
+        from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+    except ImportError:
+        pytest.skip("VTK's Python module is missing: apt-get install python3-vtk9")
+    rng = np.random.default_rng(3)
+    pts, vel, ids = rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3)), rng.integers(-5, 10**6, 1000)
+    grid, points = vtkUnstructuredGrid(), vtkPoints()
+    for p in pts:
+        points.InsertNextPoint(*p)
+    grid.SetPoints(points)
+    v, i = vtkDoubleArray(), vtkIntArray()
+    v.SetName("velocity")
+    v.SetNumberOfComponents(3)
+    i.SetName("ids")
+    for row, k in zip(vel, ids):
+        v.InsertNextTuple3(*row)
+        i.InsertNextValue(int(k))
+    grid.GetPointData().AddArray(v)
+    grid.GetPointData().AddArray(i)
+    for mode in ("appended", "binary", "ascii"):
+        for compressed in (False, True):
+            path = str(tmp_path / f"{mode}_{compressed}.vtu")
+            w = vtkXMLUnstructuredGridWriter()
+            w.SetFileName(path)
+            w.SetInputData(grid)
+            if not compressed:
+                w.SetCompressorTypeToNone()
+            getattr(w, {"appended": "SetDataModeToAppended", "binary": "SetDataModeToBinary",
+                        "ascii": "SetDataModeToAscii"}[mode])()
+            w.EncodeAppendedDataOn()
+            w.Write()
+            got = vtk.read_vtu(path)
+            assert got["n_points"] == 1000
+            assert np.allclose(got["points"], pts, rtol=1e-6, atol=1e-6)   # VTK stores points as float32
+            tol = 1e-15 if mode != "ascii" else 1e-5                        # ascii: VTK prints ~6 digits
+            assert np.allclose(got["point_data"]["velocity"], vel, rtol=tol, atol=tol)
+            assert np.array_equal(got["point_data"]["ids"], ids)
