@@ -3,10 +3,11 @@
 # command and stop (exit 1) when not root.  Used by run_all.sh and (with --tests)
 # run_tests.sh.
 # python3-mpmath: extended-precision reference of the fractional solver's tests.
-# chromium (tests only): renders REPORT.html in a real browser.
+# chromium (tests only): renders REPORT.html in a real browser; python3-vtk9 (tests only):
+# VTK's own XML reader checks the ParaView snapshots.
 PKGS="yade python3-numpy python3-scipy python3-matplotlib python3-h5py"
 if [ "${1:-}" = "--tests" ]; then
-  PKGS="$PKGS python3-pytest python3-mpmath chromium"
+  PKGS="$PKGS python3-pytest python3-mpmath chromium python3-vtk9"
 fi
 missing=""
 for p in $PKGS; do
