@@ -3,6 +3,7 @@ draw and report.  Plain Python (no YADE import): jobs are separate YADE processe
 
     /usr/bin/python3 -m yade_scripts.driver [--level L | --sweep | --study NAME]
         [--only NAME...] [--out DIR] [-j N] [--redraw] [--force] [--dry-run] [--store-study]
+        [--scheduler local|slurm [--partition P] [--time HH:MM:SS] [--account A]] [--collect]
 
 Scenarios are the modules of ``silolib/params/`` (nothing here names one).  A level's
 runs are the rows of ``yade_scripts/tables/<scenario>.<level>.table`` (a scenario
@@ -19,7 +20,9 @@ Each job is one table row, started exactly as yade-batch starts it
 (``YADE_BATCH=table:line yade_noserver -n -x script``), so a table that runs here runs
 under yade-batch too.  Rows are validated (parameter names and ranges) before any job
 starts.  A run whose HDF5 file is complete is skipped unless --force.  Jobs start
-longest first by their measured cost (``docs/costs.json``).
+longest first by their measured cost (``docs/costs.json``).  ``--scheduler slurm``
+submits the same rows as SLURM job arrays instead (:mod:`yade_scripts.slurm`), and
+``--collect`` says what became of them before analysing.
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ import sys
 import time
 
 from analysis import costs, io
+from yade_scripts import slurm
 from silolib.params import LEVELS, params_for_level, scenario_levels, scenarios
 from silolib.tables import RUN_COLUMNS, level_table, read_sweep_table, read_table, study_table, sweep_table
 
@@ -357,6 +361,7 @@ def main(argv=None):
     ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
     ap.add_argument("--store-study", action="store_true",
                     help="with --study: keep the study's summary in docs/studies/ (measured copy for the report)")
+    slurm.add_arguments(ap)
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     if a.jobs < 1:
@@ -367,6 +372,11 @@ def main(argv=None):
         ap.error("--dry-run: not with --redraw (--redraw runs nothing already)")
     if a.store_study and not a.study:
         ap.error("--store-study: only with --study NAME")
+    try:
+        slurm.check_options(a)
+    except slurm.SlurmError as e:
+        ap.error(str(e))
+    a.redraw = a.redraw or a.collect
     a.level = a.level or "quick"
     known = scenarios()
     if a.only:
@@ -383,6 +393,10 @@ def main(argv=None):
         if not with_study:
             ap.error(f"--study: no scenario of {names} declares a study {a.study!r}")
         names = with_study
+    if a.collect and not slurm.submissions(out):
+        print(f"error: --collect: no SLURM submission under {slurm.slurm_dir(out)} "
+              f"(submit first: ./run_all.sh --scheduler slurm --out {out})", file=sys.stderr)
+        return 2
     if not a.dry_run:
         try:
             os.makedirs(out, exist_ok=True)
@@ -393,6 +407,13 @@ def main(argv=None):
             return 2
     t0 = time.time()
     failed = []
+    n_open = None
+    if a.redraw:
+        try:
+            n_open = slurm.collect(out, required=a.collect)
+        except slurm.SlurmError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     if not a.redraw:
         notes = []
         try:
@@ -409,6 +430,12 @@ def main(argv=None):
         for n in notes:
             print(f"[run_all] {n}", flush=True)
         what = "sweep tables" if a.sweep else (f"study {a.study}" if a.study else f"level {a.level}")
+        if a.scheduler == "slurm":
+            try:
+                return slurm.submit(jobs, out, slurm.options_of(a), dry_run=a.dry_run)
+            except slurm.SlurmError as e:
+                print(f"error: {e}", file=sys.stderr)
+                return 2
         if a.dry_run:
             print(f"[run_all] dry run, {what}: nothing is started", flush=True)
             print("\n".join(dry_run_lines(jobs, a.jobs)), flush=True)
@@ -443,7 +470,7 @@ def main(argv=None):
         print(f"error: report: {e}", file=sys.stderr)
     print(f"[run_all] finished in {time.time() - t0:.0f} s wall; {len(failed)} failed runs, "
           f"{len(errors)} analysis errors", flush=True)
-    return 1 if (failed or errors) else 0
+    return 1 if (failed or errors or (a.collect and n_open)) else 0
 
 
 if __name__ == "__main__":
