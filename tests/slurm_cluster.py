@@ -213,9 +213,11 @@ class SlurmCluster:
         """``cmd`` inside the cluster's namespaces (network, UTS, mount, PID)."""
         if self.init_pid is None:
             raise RuntimeError("cluster not started")
+        # entering the mount namespace resets the working folder: give it to nsenter
+        wd = os.path.abspath(cwd or os.getcwd())
         return subprocess.run(["nsenter", "--target", str(self.init_pid), "--net", "--uts", "--mount", "--pid",
-                               "--", *cmd], capture_output=True, text=True, timeout=timeout,
-                              env=self.env(env), cwd=cwd, stdin=subprocess.DEVNULL)
+                               f"--wd={wd}", "--", *cmd], capture_output=True, text=True, timeout=timeout,
+                              env=self.env(env), stdin=subprocess.DEVNULL)
 
     def tasks(self) -> dict:
         """{'JOB_INDEX': (state, reason)} of every queued array task."""

@@ -137,8 +137,6 @@ def check_options(a):
         for flag in ("sweep", "dry_run", "force"):
             if getattr(a, flag, False):
                 raise SlurmError(f"--collect: not with --{flag.replace('_', '-')} (it runs nothing)")
-    if a.scheduler == "slurm" and not a.dry_run:
-        find_sbatch()
     threads = getattr(a, "threads", None)
     if threads is not None and threads <= 0:
         raise SlurmError(f"--threads: must be >= 1, got {threads}")
@@ -148,6 +146,8 @@ def check_options(a):
         v = getattr(a, name)
         if v is not None and not re.fullmatch(r"[A-Za-z0-9_.,+-]+", v):
             raise SlurmError(f"--{name}: {v!r} is not a SLURM {name} name")
+    if a.scheduler == "slurm" and not a.dry_run:
+        find_sbatch()
 
 
 def options_of(a) -> dict:
@@ -179,12 +179,13 @@ def _run(cmd, timeout=60):
         return subprocess.CompletedProcess(cmd, 127, "", f"{cmd[0]}: {e}")
 
 
-def filesystem_type(path: str) -> tuple[str, str]:
-    """(type, mount point) of the filesystem holding ``path`` (from /proc/self/mountinfo)."""
+def filesystem_type(path: str, mountinfo: str = "/proc/self/mountinfo") -> tuple[str, str]:
+    """(type, mount point) of the filesystem holding ``path`` (the longest mount point
+    that contains it in ``mountinfo``); ("unknown", "") when it cannot be read."""
     real = os.path.realpath(path)
     best, fstype = "", "unknown"
     try:
-        with open("/proc/self/mountinfo") as f:
+        with open(mountinfo) as f:
             for line in f:
                 left, _, right = line.partition(" - ")
                 mnt = left.split()[4].replace("\\040", " ")
@@ -209,7 +210,7 @@ def cluster_hosts(sbatch: str, partition: str | None) -> list[str] | None:
     return hosts or None
 
 
-def shared_check(paths, hosts) -> list[str]:
+def shared_check(paths, hosts, fstype_of=filesystem_type) -> list[str]:
     """Warnings about folders the nodes may not see; SlurmError for one they cannot see.
 
     ``hosts``: the nodes' host names (None: unknown).  A single-node cluster on this
@@ -221,7 +222,7 @@ def shared_check(paths, hosts) -> list[str]:
         return []
     warnings = []
     for what, path in paths:
-        fstype, mnt = filesystem_type(path)
+        fstype, mnt = fstype_of(path)
         if fstype in NETWORK_FS:
             continue
         if fstype in MEMORY_FS and hosts:
@@ -292,20 +293,21 @@ def _q(s) -> str:
     return shlex.quote(str(s))
 
 
-def job_script(plan: ArrayPlan, sub_dir: str, table_copy: str | None, options: dict) -> str:
-    """The batch script of one array (bash; every path absolute, every value quoted)."""
+def job_script(plan: ArrayPlan, sub_dir: str, table_copy: str | None, options: dict, repo: str = REPO) -> str:
+    """The batch script of one array (bash; every path absolute, every value quoted).
+    ``repo``: the checkout whose ``yade_scripts/`` the tasks run (tests give another)."""
     threads = options["threads"]
     limit_s = parse_time_limit(options["time"]) if options.get("time") else None
     head = ["#!/bin/bash",
             f"#SBATCH --job-name={_q('silo_' + plan.scenario + '_' + plan.kind)}",
-            f"#SBATCH --array={','.join(str(i) for i in range(len(plan.jobs)))}",
+            f"#SBATCH --array=0-{len(plan.jobs) - 1}",
             "#SBATCH --ntasks=1",
             f"#SBATCH --cpus-per-task={threads}",
             f"#SBATCH --output={_q(os.path.join(sub_dir, 'logs', '%A_%a.log'))}",
             "#SBATCH --open-mode=append",
             "#SBATCH --requeue",
             f"#SBATCH --signal=B:USR1@{warning_lead(limit_s)}",
-            f"#SBATCH --chdir={_q(REPO)}"]
+            f"#SBATCH --chdir={_q(repo)}"]
     if options.get("time"):
         head.append(f"#SBATCH --time={options['time']}")
     if options.get("partition"):
@@ -322,7 +324,7 @@ def job_script(plan: ArrayPlan, sub_dir: str, table_copy: str | None, options: d
 # runs row i of {_q(os.path.join(sub_dir, 'rows.json'))}, as a local job does.
 set -u
 SUB={_q(sub_dir)}
-REPO={_q(REPO)}
+REPO={_q(repo)}
 SCENARIO={_q(plan.scenario)}
 THREADS={threads}
 MAX_REQUEUES={MAX_REQUEUES}
