@@ -12,8 +12,8 @@ table is submitted as an array, one task is cancelled mid-run with scancel and o
 sent the time-limit warning (SIGUSR1) and requeues; --collect names the cancelled row
 with its job id and logs; submitting again runs only that row; the finished folder has
 the run files a local run writes (by state_id, complete, the vibrating ones bitwise
-equal to a local run) and the report.  These need root and take minutes: they run only
-when ``SILO_SLURM_TEST=1`` (``docs/CLUSTER.md``, ``.ci/run``).
+equal to a local run) and the report.  These need root and take ~4 min on 2 cores; they
+are skipped where no cluster can start, and with ``SILO_SLURM_TEST=0`` (docs/CLUSTER.md).
 """
 import glob
 import json
@@ -248,8 +248,9 @@ def _alive(pid):
         return f.read().split(") ")[1][0] != "Z"
 
 
-def test_stop_signal_ends_the_run_and_requeues_the_same_task(tmp_path):
-    proc, status, pidfile = _script_world(tmp_path, "sleep")
+@pytest.mark.parametrize("restart_count", [0, slurm.MAX_REQUEUES - 1])   # first and last allowed requeue
+def test_stop_signal_ends_the_run_and_requeues_the_same_task(tmp_path, restart_count):
+    proc, status, pidfile = _script_world(tmp_path, "sleep", restart_count)
     child = int(_wait_for(pidfile))
     proc.send_signal(signal.SIGUSR1)              # what --signal=B:USR1@LEAD sends
     t = time.time()
@@ -430,17 +431,21 @@ def test_cost_lines_give_cpu_hours_and_name_rows_longer_than_the_limit(tmp_path)
 
 # ---- a real cluster -------------------------------------------------------------------
 
-RUN_CLUSTER = os.environ.get("SILO_SLURM_TEST") == "1"
+#: SILO_SLURM_TEST=0 skips the cluster tests, =1 requires them; unset: they run where a
+#: cluster can start (root, namespaces; the SLURM packages are installed when missing)
+CLUSTER_TEST = os.environ.get("SILO_SLURM_TEST", "")
 
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
-    if not RUN_CLUSTER:
-        pytest.skip("real SLURM cluster test: set SILO_SLURM_TEST=1 (root, minutes; docs/CLUSTER.md)")
+    if CLUSTER_TEST == "0":
+        pytest.skip("real SLURM cluster test skipped (SILO_SLURM_TEST=0)")
     import slurm_cluster
     reason = slurm_cluster.why_not()
     if reason:
-        pytest.fail(f"SILO_SLURM_TEST=1 but no test cluster can start here: {reason}")
+        if CLUSTER_TEST == "1":
+            pytest.fail(f"SILO_SLURM_TEST=1 but no test cluster can start here: {reason}")
+        pytest.skip(f"no SLURM test cluster here: {reason}")
     c = slurm_cluster.SlurmCluster(str(tmp_path_factory.mktemp("slurm_cluster")))
     c.start()
     yield c

@@ -579,7 +579,11 @@ def squeue_tasks(job_ids, sbatch: str | None):
 def queued_rows(out_root: str, sbatch: str) -> dict:
     """{(scenario, state_id): 'job J_i PENDING'} of submitted rows still in the queue."""
     subs = submissions(out_root)
-    tasks = squeue_tasks([s["job_id"] for s in subs], sbatch) or {}
+    tasks = squeue_tasks([s["job_id"] for s in subs], sbatch)
+    if tasks is None:
+        print("[slurm] warning: squeue did not answer: rows of earlier submissions that are still queued "
+              "cannot be told apart and are submitted again", flush=True)
+        tasks = {}
     found = {}
     for s in subs:
         for r in s["rows"]:
@@ -679,6 +683,9 @@ def status_lines(states) -> list[str]:
         lines.append(f"[slurm] {e['state'].upper()} {what}: job {e['job']}"
                      + (f", {e['detail']}" if e["detail"] else "")
                      + f"\n          SLURM log {e['slurm_log']}\n          run log   {e['run_log']}")
+    n_queued = sum(e["state"] in ("running", "pending") for e in states)
+    if n_queued:
+        lines.append(f"[slurm] {n_queued} row(s) still queued: collect again when the arrays are done")
     if any(e["state"] in ("failed", "missing") for e in states):
         lines.append("[slurm] submit again to rerun only the rows that are not complete: "
                      "./run_all.sh --scheduler slurm (same level/table options) --out OUT")
