@@ -361,7 +361,7 @@ def main(argv=None):
     ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
     ap.add_argument("--store-study", action="store_true",
                     help="with --study: keep the study's summary in docs/studies/ (measured copy for the report)")
-    slurm.add_arguments(ap)
+    slurm.add_arguments(ap)   # last: it adds --threads only if no option above defines it
     a = ap.parse_args(argv)
     out = os.path.abspath(a.out)
     if a.jobs < 1:
