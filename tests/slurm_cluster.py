@@ -116,7 +116,7 @@ ReturnToService=2
 MailProg=/bin/true
 KillWait=10
 MinJobAge=3600
-NodeName={node} NodeAddr={addr} NodeHostname={host} CPUs=2 State=UNKNOWN
+NodeName={node} NodeAddr={addr} NodeHostname={host} CPUs={cpus} State=UNKNOWN
 PartitionName=debug Nodes={node} Default=YES MaxTime=INFINITE State=UP
 """
 
@@ -159,7 +159,8 @@ class SlurmCluster:
         with open(key, "wb") as f:
             f.write(os.urandom(1024))
         os.chmod(key, 0o400)
-        fmt = dict(root=self.root, host=HOSTNAME, addr=ADDRESS, node=NODE)
+        # 2 CPUs (two rows at a time); never more than the machine has, or slurmd drains the node
+        fmt = dict(root=self.root, host=HOSTNAME, addr=ADDRESS, node=NODE, cpus=min(2, os.cpu_count() or 1))
         with open(self.conf, "w") as f:
             f.write(SLURM_CONF.format(**fmt))
         with open(os.path.join(self.root, "hosts"), "w") as f:
