@@ -76,6 +76,11 @@ def to_markdown(blocks) -> str:
             lines.append("")
         elif kind == "img":
             lines += [f"![{os.path.basename(b[1])}]({b[1]})", ""]
+        elif kind == "grid":
+            lines += ["| scenario | verdicts |", "|---|---|"]
+            for name, cells in b[1]:
+                lines.append(f"| {name} | " + "<br>".join(c.replace("\n", " — ") for c, _ in cells) + " |")
+            lines.append("")
     return "\n".join(lines) + "\n"
 
 
@@ -112,7 +117,10 @@ def to_html(blocks, out_root: str) -> str:
            "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #999;padding:3px 6px;"
            "vertical-align:top;font-size:0.9em}img{max-width:100%}code{background:#eee}"
            "td.ok{background:#c8efc8}td.bad{background:#f6c6c6}td.none{background:#eee}"
-           "td.unres{background:#f9e4b7}table.grid td{min-width:9em}</style></head><body>"]
+           "td.unres{background:#f9e4b7}.cells{display:flex;flex-wrap:wrap;gap:4px}"
+           ".cell{width:13em;padding:3px;border:1px solid #aaa;font-size:0.8em;overflow-wrap:anywhere}.cell.ok{background:#c8efc8}"
+           ".cell.bad{background:#f6c6c6}.cell.none{background:#eee}.cell.unres{background:#f9e4b7}"
+           "</style></head><body>"]
     for b in blocks:
         kind = b[0]
         if kind == "h":
@@ -122,13 +130,20 @@ def to_html(blocks, out_root: str) -> str:
             out.append(f"<p>{_inline_html(b[1])}</p>")
         elif kind == "table":
             _, header, rows, classes = b
-            cls = " class='grid'" if header and header[0] == "scenario" else ""
-            out.append(f"<table{cls}><tr>" + "".join(f"<th>{_inline_html(h)}</th>" for h in header) + "</tr>")
+            out.append("<table><tr>" + "".join(f"<th>{_inline_html(h)}</th>" for h in header) + "</tr>")
             for i, r in enumerate(rows):
                 rc = classes[i] if classes else [""] * len(r)
                 out.append("<tr>" + "".join(
                     f"<td class='{c}'>" + _inline_html(str(v)).replace("\n", "<br>") + "</td>"
                     for v, c in zip(r, rc)) + "</tr>")
+            out.append("</table>")
+        elif kind == "grid":
+            out.append("<table class='grid'><tr><th>scenario</th><th>verdict of each headline "
+                       "(green reproduced, red not, grey no paper value, amber not resolved at this level)</th></tr>")
+            for name, cells in b[1]:
+                out.append(f"<tr><td><a href='#{_slug(name)}'>{html.escape(name)}</a></td><td><div class='cells'>"
+                           + "".join(f"<div class='cell {c}'>" + _inline_html(t).replace("\n", "<br>") + "</div>"
+                                     for t, c in cells) + "</div></td></tr>")
             out.append("</table>")
         elif kind == "img":
             with open(os.path.join(out_root, b[1]), "rb") as f:
@@ -156,31 +171,32 @@ def _reference_by_headline(ref) -> dict:
     return {r["headline"]: r for r in ref["report"] if r.get("headline")}
 
 
+def _short(v, n: int = 90) -> str:
+    """A number or text cut to ``n`` characters for a grid cell (the table has it whole)."""
+    t = _fmt(v)
+    return t if len(t) <= n else t[: n - 1] + "…"
+
+
 def grid_block(out_root: str, entries) -> list:
-    """The verdict grid: one row per scenario, one cell per headline row of its table."""
-    width = max((len([r for r in s["report"] if r.get("headline")]) for _, s, _ in entries if s), default=0)
-    if width == 0:
-        return [("p", "No scenario has a summary with headline rows yet.")]
-    rows, classes = [], []
+    """The verdict grid: one row per scenario, one cell per headline row of its table
+    (verdict, this folder's number, the reference level's number where stored)."""
+    rows = []
     for name, summary, ref in entries:
         if summary is None:
-            rows.append([name, "no summary (no completed run)"] + [""] * (width - 1))
-            classes.append([""] * (width + 1))
+            rows.append((name, [("no summary (no completed run)", "")]))
             continue
         refs = _reference_by_headline(ref)
-        cells, cls = [name], [""]
+        cells = []
         for r in [r for r in summary["report"] if r.get("headline")]:
-            text = f"**{r['headline']}**: {r['verdict']}\n{summary['level']}: {_fmt(r.get('ours'))}"
+            text = f"**{r['headline']}**: {r['verdict']}\n{summary['level']}: {_short(r.get('ours'))}"
             rr = refs.get(r["headline"])
             if rr is not None:
-                text += f"\nreference: {_fmt(rr.get('ours'))} ({rr['verdict']})"
-            cells.append(text)
-            cls.append(VERDICT_CLASS.get(r["verdict"], ""))
-        cells += [""] * (width + 1 - len(cells))
-        cls += [""] * (width + 1 - len(cls))
-        rows.append(cells)
-        classes.append(cls)
-    return [("table", ["scenario"] + [f"headline {k + 1}" for k in range(width)], rows, classes)]
+                text += f"\nreference: {_short(rr.get('ours'))} ({rr['verdict']})"
+            cells.append((text, VERDICT_CLASS.get(r["verdict"], "")))
+        rows.append((name, cells))
+    if not any(cells for _, cells in rows):
+        return [("p", "No scenario has a summary with headline rows yet.")]
+    return [("grid", rows)]
 
 
 def table_block(out_root: str, scenario: str, summary: dict, ref) -> list:

@@ -18,7 +18,7 @@ PROBE = """<script>window.addEventListener('load', function () {
   var r = {n_img: imgs.length, undecoded: imgs.filter(function (i) { return !(i.naturalWidth > 0); })
              .map(function (i) { return i.alt; }),
            grid: document.querySelectorAll('table.grid').length,
-           grid_cells: document.querySelectorAll('table.grid td.ok, table.grid td.bad, table.grid td.none, table.grid td.unres').length,
+           grid_cells: document.querySelectorAll('table.grid .cell.ok, table.grid .cell.bad, table.grid .cell.none, table.grid .cell.unres').length,
            text: document.body.innerText.slice(0, 200000)};
   var pre = document.createElement('pre'); pre.id = 'probe-result';
   pre.textContent = JSON.stringify(r); document.body.appendChild(pre);
