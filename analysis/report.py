@@ -156,13 +156,28 @@ def to_html(blocks, out_root: str) -> str:
 
 # ---- pieces ------------------------------------------------------------------------------------
 
-def _doc_link(out_root: str, scenario: str, row: dict) -> str:
+def doc_anchors(scenario: str) -> set:
+    """The ``<a id="why-HEADLINE"></a>`` markers of ``docs/<scenario>.md``: the paragraph
+    that says why a headline is not reproduced (or not resolved) starts with one."""
+    doc = os.path.join(io.repo_root(), "docs", f"{scenario}.md")
+    if not os.path.exists(doc):
+        return set()
+    with open(doc) as f:
+        return set(re.findall(r'<a id="why-([A-Za-z0-9_.-]+)"></a>', f.read()))
+
+
+def _doc_link(out_root: str, scenario: str, row: dict, anchors=None) -> str:
+    """A link to the paragraph of the scenario's docs that says why (its ``why-<headline>``
+    marker), else to the docs file."""
     doc = os.path.join(io.repo_root(), "docs", f"{scenario}.md")
     if not os.path.exists(doc):
         return ""
     rel = os.path.relpath(doc, out_root)
-    anchor = row.get("doc_anchor") or ""
-    return f"[why: docs/{scenario}.md{'#' + anchor if anchor else ''}]({rel}{'#' + anchor if anchor else ''})"
+    anchors = doc_anchors(scenario) if anchors is None else anchors
+    h = row.get("headline") or ""
+    if h in anchors:
+        return f"[why: docs/{scenario}.md#why-{h}]({rel}#why-{h})"
+    return f"[why: docs/{scenario}.md]({rel})"
 
 
 def _reference_by_headline(ref) -> dict:
