@@ -190,3 +190,34 @@ def viscel_material_constants(grain_grain: dict, grain_wall: dict) -> tuple[dict
     if not damped:
         grain["cs"] = wall["cs"] = 0.0
     return grain, wall
+
+
+def linear_contact_constants(young_Pa: float, diameter_m: float, tangential_stiffness_ratio: float,
+                             restitution_grain: float, restitution_wall: float,
+                             mean_grain_mass_kg: float) -> tuple[dict, dict]:
+    """Contact constants (grain–grain, grain–wall) of a linear spring–dashpot scene whose
+    stiffness is set by a modulus: kn = E d / 2 [N/m] (= E r), ks = ratio × kn; the
+    normal dashpots give the restitutions at the mean grain mass (reduced mass m/2 for
+    two grains, m for a grain on a fixed wall, :func:`dashpot_from_restitution`).  The
+    grain–wall dashpot is capped at twice the grain–grain one, the most a wall material
+    can add in series (:func:`series_material_constants`).  Returns two dicts of kn, ks,
+    cn for :func:`viscel_material_constants`."""
+    for name, v in (("young_Pa", young_Pa), ("diameter_m", diameter_m), ("mean_grain_mass_kg", mean_grain_mass_kg),
+                    ("tangential_stiffness_ratio", tangential_stiffness_ratio)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+    kn = young_Pa * diameter_m / 2.0
+    ks = tangential_stiffness_ratio * kn
+    cn_gg = dashpot_from_restitution(restitution_grain, kn, mean_grain_mass_kg / 2)
+    cn_gw = dashpot_from_restitution(restitution_wall, kn, mean_grain_mass_kg)
+    return dict(kn=kn, ks=ks, cn=cn_gg), dict(kn=kn, ks=ks, cn=min(cn_gw, 2 * cn_gg))
+
+
+def rumpf_surface_tension(cohesion_Pa: float, diameter_m: float, porosity: float,
+                          contact_angle_deg: float) -> tuple[float, float]:
+    """(bridge force [N], surface tension [N/m]) that give a bulk cohesion c [Pa] by
+    Rumpf's relation (:func:`rumpf_bridge_force`, k ε ≈ π) and the zero-gap force of a
+    pendular bridge between equal spheres of radius d/2 (:func:`surface_tension_for_force`):
+    γ = c d² ε / ((1 − ε) · 2π (d/2) cos θ)."""
+    force = rumpf_bridge_force(cohesion_Pa, diameter_m, porosity)
+    return force, surface_tension_for_force(force, diameter_m / 2, contact_angle_deg)
