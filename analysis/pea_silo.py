@@ -1508,7 +1508,7 @@ def resolve_at_level(rows, cases) -> list:
     out = []
     for r in rows:
         h = r.get("headline", "")
-        wet_fit = h.startswith("alpha_lambda_c") and not h.startswith("alpha_lambda_c0")
+        wet_fit = h.startswith("alpha_lambda_c") and not (h == "alpha_lambda_c0" or h.startswith("alpha_lambda_c0_"))
         if (h.startswith(prefixes) or wet_fit) and r["verdict"] not in ("no paper value", "not resolved at this level"):
             r = dict(r, verdict_if_resolved=r["verdict"], verdict="not resolved at this level",
                      not_resolved_why=_QUICK_WHY)

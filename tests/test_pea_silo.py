@@ -415,3 +415,368 @@ def test_smoke_summary_report_and_figures(smoke):
     d = io.read_csv(str(out / "pea_silo" / "figures" / "pea_silo_height.csv"))
     assert set(np.unique(d["kind"])) == {0.0, 1.0}
     assert ps_figures.PANEL_CASES == (0.0, 0.1, 0.25, 1.0)
+
+
+# ---- issue 17: readings, free surface, Beverloo with the hopper, early warning -----------
+def test_bed_datum_gate_and_box_parameters():
+    p = PeaSiloParams()
+    assert p.bed_top_m == p.bed_height_m == 0.21 and p.gate_travel_time_s == 0.0
+    top = PeaSiloParams(bed_datum="hopper_top")
+    assert top.bed_top_m == pytest.approx(0.21 + 0.1)                     # H2 - H3 = 0.1 m of hopper
+    assert top.bed_cross_section_m2() == pytest.approx(p.bed_cross_section_m2() + 0.1 * 0.073)
+    slide = PeaSiloParams(gate="sliding", gate_speed_m_s=0.25)
+    assert slide.gate_travel_time_s == pytest.approx(0.0425 / 0.25)
+    assert p.hopper_half_angle_deg == pytest.approx(math.degrees(math.atan2(0.5 * (0.073 - 0.0425), 0.1)))
+    # the new parameters keep the identity of every earlier run at their legacy values
+    assert PeaSiloParams(bed_datum="outlet_plane", gate="instant", front_back_bridges=True,
+                         bridge_surface_tension_N_per_m=0.0).state_id == p.state_id
+    assert top.state_id != p.state_id and slide.state_id != p.state_id
+
+
+@pytest.mark.parametrize("bad, field", [
+    (dict(gate="sliding", gate_speed_m_s=0.0), "gate_speed_m_s"),       # a gate that never opens
+    (dict(gate="sliding", gate_speed_m_s=-0.2), "gate_speed_m_s"),
+    (dict(gate_speed_m_s=0.5), "gate_speed_m_s"),                       # a speed without a sliding gate
+    (dict(gate="trapdoor"), "gate"),
+    (dict(bed_datum="hopper_top", bed_height_m=0.3), "bed_height_m"),   # 0.4 m above the outlet: over the top
+    (dict(front_back_bridges=False), "front_back_bridges"),             # dry: no bridges to remove
+    (dict(bridge_surface_tension_N_per_m=1.0), "bridge_surface_tension_N_per_m"),
+])
+def test_new_parameters_refuse_bad_values(bad, field):
+    with pytest.raises(ValueError, match=f"^{field}: "):
+        PeaSiloParams(**bad)
+
+
+def test_run_options_refuse_a_window_longer_than_the_run():
+    from silolib.params.pea_silo import check_run_options
+    ok = dict(settle_time_s=0.4, max_discharge_time_s=40.0, blocked_window_s=2.0)
+    assert check_run_options(ok) is ok
+    with pytest.raises(ValueError, match="^blocked_window_s: 50"):
+        check_run_options(dict(ok, blocked_window_s=50.0))
+    with pytest.raises(ValueError, match="^max_discharge_time_s: "):
+        check_run_options(dict(ok, max_discharge_time_s=0.0))
+    for spec in LEVELS.values():                       # every level's rules describe a discharge
+        check_run_options(spec["run"])
+    ref = LEVELS["reference"]["run"]
+    assert ref["blocked_window_s"] >= 2.0 and ref["max_discharge_time_s"] >= 40.0   # issue 17's rules
+
+
+def test_reference_level_has_the_quick_physics():
+    assert params_for_level("pea_silo", "reference").state_id == params_for_level("pea_silo", "quick").state_id
+
+
+def test_free_surface_profile_known_answer():
+    edges = np.array([0.0, 0.01, 0.02, 0.03])
+    x = np.array([0.001, 0.002, 0.003, 0.004, 0.015, 0.03])     # 4 grains in bin 0, 1 in bin 1, 1 on the last edge
+    z = np.array([0.10, 0.20, 0.21, 0.90, 0.05, 0.07])           # 0.90: one grain thrown above the surface
+    prof = ps.free_surface_profile(x, z, edges, top_k=3)
+    assert prof[0] == pytest.approx(0.21)          # median of the three highest tops (0.20, 0.21, 0.90)
+    assert prof[1] == pytest.approx(0.05) and prof[2] == pytest.approx(0.07)
+    empty = ps.free_surface_profile(np.array([0.005]), np.array([0.1]), edges, top_k=3)
+    assert empty[0] == pytest.approx(0.1) and np.isnan(empty[1]) and np.isnan(empty[2])
+    assert ps.free_surface_height(prof) == pytest.approx((0.21 + 0.05 + 0.07) / 3)
+    assert ps.free_surface_height(empty) == pytest.approx(0.1)       # empty bins left out
+    assert ps.free_surface_height(np.full((2, 3), np.nan)).tolist() == [0.0, 0.0]   # an empty silo
+    with pytest.raises(ValueError, match="^z_top: "):
+        ps.free_surface_profile(x, z[:-1], edges)
+    with pytest.raises(ValueError, match="^edges: "):
+        ps.free_surface_profile(x, z, edges[::-1])
+    with pytest.raises(ValueError, match="^top_k: "):
+        ps.free_surface_profile(x, z, edges, top_k=0)
+
+
+def test_sampled_record_since_the_opening():
+    t, v = ps.sampled_record_since([0.0, 0.1, 0.2, 0.3], [5.0, 4.0, 3.0, 2.0], t_open=0.15)
+    assert t.tolist() == pytest.approx([0.0, 0.05, 0.15]) and v.tolist() == [4.0, 3.0, 2.0]
+    with pytest.raises(ValueError, match="^t_samples: "):
+        ps.sampled_record_since([0.2, 0.3], [1.0, 1.0], t_open=0.1)
+
+
+def test_free_surface_fit_of_a_linear_drop_gives_alpha_one():
+    """A constant-rate fall of the free surface is the oscillator's mass-flow limit
+    (α = 1, λ = 0: h = h_bed (1 - t/T)); sampled every 5 ms as the scene does."""
+    t = np.arange(0.0, 0.5001, 0.005)
+    h = 0.21 * (1 - t / 0.5)
+    fit = ps.fit_on_grid(t, h, 0.5)
+    assert fit.alpha == pytest.approx(1.0, abs=0.01) and fit.lam == pytest.approx(0.0, abs=0.05)
+    assert ps.fit_on_grid(t, h, None) is None and ps.fit_on_grid(t[:3], h[:3], 0.5) is None
+
+
+def test_rose_tanaka_factor_known_answers():
+    assert ps.rose_tanaka_hopper_factor(45.0, 45.0) == pytest.approx(1.0)        # θ = 90° - β_d: continuous
+    assert ps.rose_tanaka_hopper_factor(60.0, 45.0) == 1.0                       # flatter than the stagnant zone
+    th = PeaSiloParams().hopper_half_angle_deg                                   # 8.67°
+    assert ps.rose_tanaka_hopper_factor(th, 45.0) == pytest.approx(math.tan(math.radians(th)) ** -0.35)
+    assert ps.rose_tanaka_hopper_factor(th, 45.0) == pytest.approx(1.9313, abs=1e-4)
+    assert ps.rose_tanaka_hopper_factor(th, 60.0) == pytest.approx(1.5935, abs=1e-4)
+    for bad, name in (((0.0, 45.0), "hopper_half_angle_deg"), ((10.0, 90.0), "stagnant_zone_angle_deg")):
+        with pytest.raises(ValueError, match=f"^{name}: "):
+            ps.rose_tanaka_hopper_factor(*bad)
+
+
+def test_beverloo_hopper_emptying_time_known_answer():
+    p = PeaSiloParams()
+    A, b, d = p.bed_cross_section_m2(), p.outlet_width_m, p.grain_diameter_m
+    T = ps.beverloo_hopper_slot_emptying_time(A, b, d, p.hopper_half_angle_deg, 45.0)
+    by_hand = A / (1.0 * 1.9313 * math.sqrt(9.81) * (0.0425 - 1.5 * 0.00664) ** 1.5)
+    assert T == pytest.approx(by_hand, rel=1e-4) and T == pytest.approx(0.389, abs=0.002)
+    # F = 1 gives the flat slot, whose implied C (analysis.discharge) is the C put in
+    T_flat = ps.beverloo_hopper_slot_emptying_time(A, b, d, 60.0, 45.0, C=0.8)
+    assert discharge.beverloo_slot_discharge_coefficient(T_flat, A, b, d) == pytest.approx(0.8)
+    chk = ps.beverloo_hopper_check(p, {"paper_T_d": 0.88})
+    assert chk["hopper_time_range_s"] == pytest.approx([0.389, 0.471], abs=0.002)
+    assert chk["implied"]["paper_T_d"]["C_flat_slot"] == pytest.approx(0.853, abs=0.002)
+    with pytest.raises(ValueError, match="^slot_width_m: "):
+        ps.beverloo_hopper_slot_emptying_time(A, 0.005, d, 8.7, 45.0)
+
+
+@pytest.mark.parametrize("k, n, cp, wilson", [
+    (0, 10, (0.0, 0.3085), (0.0, 0.2775)),
+    (5, 10, (0.1871, 0.8129), (0.2366, 0.7634)),
+    (10, 10, (0.6915, 1.0), (0.7225, 1.0)),
+])
+def test_binomial_intervals_known_answers(k, n, cp, wilson):
+    assert ps.clopper_pearson_interval(k, n) == pytest.approx(list(cp), abs=1e-4)
+    assert ps.wilson_interval(k, n) == pytest.approx(list(wilson), abs=1e-4)
+
+
+def test_binomial_intervals_refuse_bad_counts():
+    with pytest.raises(ValueError, match="^n: "):
+        ps.clopper_pearson_interval(3, 0)
+    with pytest.raises(ValueError, match="^n: "):
+        ps.wilson_interval(11, 10)
+    with pytest.raises(ValueError, match="^k: "):
+        ps.clopper_pearson_interval(2.5, 10)
+
+
+def test_mcnemar_exact_known_answers():
+    assert ps.mcnemar_exact_p(0, 5) == pytest.approx(2 / 32)
+    assert ps.mcnemar_exact_p(3, 3) == 1.0 and ps.mcnemar_exact_p(0, 0) == 1.0
+    assert ps.mcnemar_exact_p(1, 9) == pytest.approx(2 * 11 / 1024)
+
+
+def _record(seed, blocked, score, rate_drop=0.5, no_outflow=False):
+    feats = dict(outflow_kg=0.0 if no_outflow else 0.1, rate_drop=rate_drop, alpha=1 - score, lam=score,
+                 proximity=score, no_outflow=no_outflow)
+    return dict(seed=seed, blocked=blocked, c_over_cmax=0.07,
+                features={(h, f): feats for h in ps.EARLY_HEIGHTS for f in ps.EARLY_WINDOW_FRACTIONS})
+
+
+def test_early_warning_test_finds_a_separating_rule_and_scores_it_held_out():
+    rng = np.random.default_rng(3)
+    recs = []
+    for seed in range(1, 7):
+        for j in range(4):
+            blocked = j % 2 == 0
+            # the fit separates the outcomes; the flow-rate drop carries no information
+            recs.append(_record(seed, blocked, (0.9 if blocked else 0.2) + 0.05 * rng.standard_normal(),
+                                rate_drop=rng.uniform()))
+    ew = ps.early_warning_test(recs)
+    assert ew["n_train"] == ew["n_test"] == 12 and ew["train_seeds"] == [1, 2, 3]
+    assert ew["hit_rate"] == 1.0 and ew["false_alarm_rate"] == 0.0 and ew["accuracy"] == 1.0
+    assert ew["baseline_hit_rates"]["always_no_blockade"] == 0.0
+    assert ew["baseline_accuracy"]["always_no_blockade"] == 0.5
+    assert ew["ci95"] == pytest.approx(ps.clopper_pearson_interval(6, 6))
+    assert 0.2 < ew["rule"]["threshold"] < 0.9
+    assert ew["against_baselines"]["always_no_blockade"]["mcnemar_p"] == pytest.approx(2 / 64)
+    assert ew["skill"] is (ew["against_baselines"]["flow_rate_drop"]["mcnemar_p"] < 0.05)
+
+
+def test_early_warning_without_information_shows_no_skill():
+    rng = np.random.default_rng(7)
+    recs = [_record(seed, bool(rng.uniform() < 0.4), rng.uniform(), rate_drop=rng.uniform())
+            for seed in range(1, 7) for _ in range(4)]
+    ew = ps.early_warning_test(recs)
+    assert ew["skill"] is False and ew["verdict"].startswith("no skill shown")
+
+
+def test_early_warning_split_needs_ten_records_each_side():
+    recs = [_record(seed, seed % 2 == 0, 0.5) for seed in range(1, 7) for _ in range(3)]   # 9 / 9
+    with pytest.raises(ValueError, match="^split: 9 training and 9 held-out"):
+        ps.early_warning_test(recs)
+    with pytest.raises(ValueError, match="^split: "):
+        ps.split_by_seed(recs[:12])
+
+
+def test_early_window_features_and_a_window_longer_than_the_run():
+    t = np.linspace(0.0, 1.0, 401)
+    m = np.clip(0.4 * (t - 0.02), 0.0, None)             # 0.4 kg/s after 20 ms
+    h = 0.23 * (1 - m / 0.4)
+    f = ps.early_window_features(t, h, m, 0.2, dry_rate_kg_per_s=0.8)
+    assert f["outflow_kg"] == pytest.approx(0.4 * 0.18) and f["rate_drop"] == pytest.approx(1 - 0.072 / 0.2 / 0.8)
+    assert f["no_outflow"] is False and f["alpha"] is not None
+    flat = ps.early_window_features(t, np.full_like(t, 0.23), np.zeros_like(t), 0.2, 0.8)
+    assert flat["no_outflow"] and ps.rule_score(flat, "proximity") == math.inf
+    with pytest.raises(ValueError, match="^window: 2 s is longer than the run's record"):
+        ps.early_window_features(t, h, m, 2.0, 0.8)
+    with pytest.raises(ValueError, match="^window: "):
+        ps.early_window_features(t, h, m, 0.3, 0.8, t_record_s=0.25)
+
+
+def test_best_threshold_separates_and_nan_predicts_no_blockade():
+    th, n = ps.best_threshold([0.1, 0.2, 0.8, 0.9, float("nan")], [False, False, True, True, False])
+    assert 0.2 < th < 0.8 and n == 5
+    th, n = ps.best_threshold([0.5, 0.5, 0.5], [False, False, False])     # never blocking is best
+    assert n == 3
+
+
+def test_threshold_moved():
+    assert ps.threshold_moved((None, 0.1), (0.25, None)) is True          # from <= 0.1 to > 0.25: 2.5x
+    assert ps.threshold_moved((0.06, 0.1), (0.1, 0.25)) is False          # overlapping within 2x
+    assert ps.threshold_moved((None, 0.1), (0.1, None)) is None           # not bracketed enough to say
+    assert ps.threshold_moved(None, (0.1, 0.25)) is None
+
+
+def _reading_case(datum, gate, speed, seed, T99, Tlast, a_fs, a_m):
+    rb = {tdef: dict(emptying_time_s=T, free_surface_alpha=a_fs, free_surface_alpha_se=0.01, free_surface_lam=0.0,
+                     free_surface_lam_se=0.0, mass_alpha=a_m, mass_alpha_se=0.02, mass_lam=0.0, mass_lam_se=0.0)
+          for tdef, T in (("mass_99", T99), ("last_grain", Tlast))}
+    variant = [[k, v] for k, v, d in (("bed_datum", datum, "outlet_plane"), ("gate", gate, "instant"),
+                                      ("gate_speed_m_s", speed, 0.3)) if v != d]
+    return dict(c_over_cmax=0.0, seed=seed, bed_datum=datum, gate=gate, gate_speed_m_s=speed, variant=variant,
+                bed_top_m=0.21, readings_by_time=rb)
+
+
+def test_dry_readings_side_by_side_and_the_most_likely_row():
+    cases = [_reading_case("outlet_plane", "instant", 0.3, s, 0.46 + 0.01 * s, 0.48, 0.8, 0.99) for s in (1, 2)]
+    cases += [_reading_case("outlet_plane", "sliding", 0.3, s, 0.55, 0.57 + 0.02 * s, 0.7, 0.9) for s in (1, 2)]
+    cases += [_reading_case("hopper_top", "instant", 0.3, 1, 0.7, 0.72, 0.85, 1.0)]
+    rd = ps.dry_readings(cases)
+    assert len(rd) == 3 * 2
+    first = rd[0]
+    assert (first["bed_datum"], first["gate"], first["emptying_time_definition"]) == ("outlet_plane", "instant", "mass_99")
+    assert first["emptying_time_s"] == pytest.approx(0.475) and first["emptying_time_sd_s"] == pytest.approx(0.01 / math.sqrt(2))
+    likely = [e for e in rd if e["most_likely"]]
+    assert len(likely) == 1 and likely[0]["gate"] == "sliding" and likely[0]["emptying_time_definition"] == "last_grain"
+    assert likely[0]["emptying_time_s"] == pytest.approx(0.60) and likely[0]["alpha_free_surface"] == pytest.approx(0.7)
+    rows = {r["headline"]: r for r in ps._reading_rows(rd)}
+    assert rows["dry_emptying_time_most_likely"]["ours"].startswith("0.600 s")
+    assert rows["dry_emptying_time_most_likely"]["verdict"] == "not reproduced"
+    assert "eq. (2)" in rows["dry_emptying_time_most_likely"]["note"]
+    assert rows["alpha_lambda_c0_most_likely_mass"]["verdict"] == "reproduced"          # α = 0.9 ≥ 1 - 0.1
+    assert rows["alpha_lambda_c0_most_likely_free_surface"]["verdict"] == "not reproduced"
+    assert rows["reading_T_hopper_top_instant_mass_99"]["ours"].startswith("0.700 s")
+    # without the most likely reading's runs the headline says so
+    (r,) = [r for r in ps._reading_rows(ps.dry_readings(cases[:2])) if r["headline"] == "dry_emptying_time_most_likely"]
+    assert r["verdict"] == "not resolved at this level"
+
+
+def test_quick_level_marks_the_wet_rows_unresolved():
+    rows = [paper.row("x", ps.PAPER["T_at_0.1_cmax"], 1.0, headline="emptying_time_c0.1"),
+            paper.row("y", ps.PAPER["T_d"], 0.9, headline="dry_emptying_time"),
+            paper.row("z", ps.PAPER["irregular_alpha_lambda"], "t", holds=True, headline="alpha_lambda_c0.1")]
+    out = {r["headline"]: r for r in ps.resolve_at_level(rows, [dict(level="quick")])}
+    assert out["emptying_time_c0.1"]["verdict"] == "not resolved at this level"
+    assert out["alpha_lambda_c0.1"]["verdict_if_resolved"] == "reproduced"
+    assert out["dry_emptying_time"]["verdict"] == "reproduced"
+    ref = {r["headline"]: r for r in ps.resolve_at_level(rows, [dict(level="reference")])}
+    assert ref["emptying_time_c0.1"]["verdict"] == "not reproduced"
+
+
+def test_variant_of_names_what_differs_from_the_level():
+    assert ps.variant_of(params_for_level("pea_silo", "quick", {"seed": 3, "cohesion_over_cmax": 0.1}), "quick") == []
+    v = ps.variant_of(params_for_level("pea_silo", "reference", {"gate": "sliding", "gate_speed_m_s": 0.5}), "reference")
+    assert v == [["gate", "sliding"], ["gate_speed_m_s", 0.5]]
+
+
+@pytest.mark.parametrize("table", [os.path.join(ROOT, "yade_scripts", "tables", f"pea_silo.{n}.table")
+                                   for n in ("reference", "wet_box", "early_warning")])
+def test_issue17_tables_are_valid_and_cover_what_the_issue_asks(table):
+    header, rows, _ = read_table(table)
+    assert "description" in header and "level" in header
+    ids = []
+    for r in rows:
+        params = {k: v for k, v in r.items() if k not in ("description", "level")}
+        ids.append(params_for_level("pea_silo", r["level"], params))
+        assert r["level"] == "reference"
+    assert len({p.state_id for p in ids}) == len(ids)
+    name = os.path.basename(table).split(".")[1]
+    if name == "reference":
+        dry = [p for p in ids if p.cohesion_over_cmax == 0]
+        assert {(p.bed_datum, p.gate) for p in dry} == {("outlet_plane", "instant"), ("outlet_plane", "sliding"),
+                                                         ("hopper_top", "instant"), ("hopper_top", "sliding")}
+        assert {p.gate_speed_m_s for p in dry if p.gate == "sliding"} == {0.2, 0.3, 0.5}
+    if name == "wet_box":
+        assert {(p.silo_depth_m, p.front_back_bridges) for p in ids} == {(0.016, True), (0.03, True), (0.016, False)}
+        assert {p.cohesion_over_cmax for p in ids} == {0.1, 0.25}
+        assert all(sum(1 for q in ids if (q.silo_depth_m, q.front_back_bridges, q.cohesion_over_cmax)
+                       == (p.silo_depth_m, p.front_back_bridges, p.cohesion_over_cmax)) >= 3 for p in ids)
+    if name == "early_warning":
+        wet = [p for p in ids if p.cohesion_over_cmax > 0]
+        assert len(wet) >= 30
+        by_c = {}
+        for p in wet:
+            by_c.setdefault(p.cohesion_over_cmax, set()).add(p.seed)
+        assert all(len(s) >= 5 for s in by_c.values())
+        assert all(ps.EARLY_WARNING_BAND[0] <= c <= ps.EARLY_WARNING_BAND[1] for c in by_c)
+
+
+def test_studies_are_declared():
+    assert set(ps.STUDIES) == {"wet_box", "early_warning"}
+    for s in ps.STUDIES.values():
+        assert s.build is not None and s.report_rows is not None and s.required_keys
+
+
+# ---- issue 17 through the scene entry point ------------------------------------------
+def _scene(out, *sets, level="smoke", timeout=240):
+    cmd = [os.path.join(ROOT, "yade_scripts", "yade_noserver"), "-n", "-x",
+           os.path.join(ROOT, "yade_scripts", "pea_silo.py"), "--level", level, "--out", str(out)]
+    for s in sets:
+        cmd += ["--set", s]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("sets, name", [
+    (("gate=sliding", "gate_speed_m_s=-0.3"), "gate_speed_m_s"),     # a non-positive gate speed
+    (("gate=sliding", "gate_speed_m_s=0"), "gate_speed_m_s"),
+    (("bed_datum=hopper_top", "bed_height_m=0.35"), "bed_height_m"),
+    (("front_back_bridges=False",), "front_back_bridges"),
+])
+def test_scene_refuses_bad_input_with_one_error_line(tmp_path, sets, name):
+    r = _scene(tmp_path, *sets, timeout=60)
+    assert r.returncode == 2, r.stderr[-2000:]
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and errors[0].startswith(f"error: {name}: "), r.stderr[-2000:]
+    assert not glob.glob(str(tmp_path / "**" / "*.h5"), recursive=True)
+
+
+def test_smoke_free_surface_and_emptying_time_readings(smoke):
+    rec = smoke["rec"]
+    prof = np.asarray(rec.time_series["free_surface_profile"].data)
+    edges = rec.attrs["free_surface_bin_edges_m"]
+    assert prof.shape == (len(rec.time), ps.FREE_SURFACE_BINS) and len(edges) == ps.FREE_SURFACE_BINS + 1
+    case = ps.analyze_run(rec)
+    p = ps.run_params(rec)
+    t, h = ps.free_surface_of(rec, rec.attrs["outlet_open_time_s"])
+    # independent of the sampler: the highest grain top in the bed at the opening is at most
+    # the trim height, and the surface lies within two diameters below it
+    tops = np.asarray(rec.fields["initial_positions"].data)[:, 2] + np.asarray(rec.fields["initial_radii"].data)
+    assert tops.max() <= p.bed_top_m + 1e-9
+    assert p.bed_top_m - 2 * p.grain_diameter_m < h[0] <= p.bed_top_m + 1e-9
+    assert h[-1] == 0.0                                               # every grain out: nothing seen
+    assert case["last_grain_time_s"] >= case["emptying_time_s"] > 0
+    # the last grain's crossing is also when the camera sees nothing (h <= 1 % of h_bed)
+    assert case["free_surface_emptying_time_s"] == pytest.approx(case["last_grain_time_s"], abs=0.02)
+    assert 0.3 < case["alpha_free_surface"] <= 1.0 and case["alpha_free_surface_se"] > 0
+    # the walls carry the whole bed at rest: -F_z of every wall over M g is 1 within 3 %
+    assert case["walls_total_load_fraction"] == pytest.approx(1.0, abs=0.03)
+    assert 0.0 < case["bottom_load_fraction"] < 1.0
+
+
+def test_smoke_sliding_gate_delays_the_discharge_by_less_than_its_travel(smoke, tmp_path):
+    """A gate sliding at 0.3 m/s clears the 42.5 mm slot in 0.142 s: the 99 % time is
+    later than with the lid removed at once, by more than 0 and less than that travel
+    (from full travel-time lag down to none: the outlet is partly open all along)."""
+    r = _scene(tmp_path, "gate=sliding")
+    assert r.returncode == 0, r.stderr[-2000:]
+    (f,) = glob.glob(str(tmp_path / "pea_silo" / "runs" / "*.h5"))
+    rec = io.read_run(f, scenario="pea_silo")
+    slide = ps.analyze_run(rec)
+    instant = ps.analyze_run(smoke["rec"])
+    travel = 0.0425 / 0.3
+    assert rec.attrs["gate_travel_time_s"] == pytest.approx(travel)
+    assert 0.0 < slide["emptying_time_s"] - instant["emptying_time_s"] < travel
+    assert slide["variant"] == [["gate", "sliding"]]
+    lid = np.asarray(rec.time_series["force_outlet_lid"].data)[:, 2]
+    t = rec.time - rec.attrs["outlet_open_time_s"]
+    assert np.all(lid[t > travel + 0.02] == 0.0)                       # the gate is gone once clear

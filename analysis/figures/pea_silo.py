@@ -9,6 +9,11 @@ the pure functions of :mod:`analysis.pea_silo`; paper points come from its ``PAP
 * ``discharged_mass``: m(t) of every run.
 * ``alpha_lambda_table``: fitted α, λ and T against c/c_max (mean ± std over seeds)
   next to the paper's end points.
+* ``readings_heights``: the dry case under every reading of the paper's ambiguities
+  (bed datum, gate): h(t)/h(0) as a camera sees it (free surface) and h ∝ M.
+
+The Fig. 3 analogue and the α, λ table show the level's own runs (no reading or box
+variant); the variants have their own figure and report rows.
 """
 from __future__ import annotations
 
@@ -158,12 +163,65 @@ def alpha_lambda_table(out_dir, cases):
     return [csv, save_png(fig, os.path.join(out_dir, "pea_silo_alpha_lambda.png"))]
 
 
+def readings_heights(out_dir, runs, cases):
+    """Dry h(t) under every reading: CSV ``pea_silo_readings.csv`` (long format: reading
+    index, its label, run, kind 0 = free surface / 1 = h ∝ M, t [s], h / h(0)), then a
+    PNG with one panel per kind.  [] when no dry run has a free-surface record."""
+    by_id = {r.state_id: r for r in runs}
+    dry = [c for c in cases if ps.is_dry(c) and "readings_by_time" in c
+           and set(dict(c.get("variant") or [])) <= set(ps.READING_FIELDS)]
+    keys = sorted({ps.reading_key(c) for c in dry}, key=lambda k: (k[0], k[1], k[2] or 0.0))
+    cols = dict(reading=[], run=[], kind=[], t=[], h_rel=[])
+    labels = {}
+    for i, c in enumerate(sorted(dry, key=lambda c: (ps.reading_key(c)[0], c["seed"]))):
+        run = by_id[c["state_id"]]
+        rec = ps.height_record(run)
+        fs = ps.free_surface_of(run, rec["t_open"])
+        if fs is None:
+            continue
+        k = keys.index(ps.reading_key(c))
+        labels[k] = ps.reading_label(ps.reading_key(c))
+        t_m, m = ps.discharge_curve(rec["exit_t"], rec["exit_m"], rec["t_open"], rec["t_record_end"])
+        for kind, (t, h) in enumerate((fs, (t_m, 1.0 - m / rec["bed_mass"]))):
+            h = np.asarray(h, float) / float(h[0])
+            n = len(t)
+            cols["reading"] += [k] * n; cols["run"] += [i] * n; cols["kind"] += [kind] * n
+            cols["t"] += list(t); cols["h_rel"] += list(h)
+    if not cols["t"]:
+        return []
+    csv = os.path.join(out_dir, "pea_silo_readings.csv")
+    io.write_csv(csv, cols, header_units=dict(t="s"))
+    d = io.read_csv(csv)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for kind, ax, title in ((0, axes[0], "free surface (camera)"), (1, axes[1], "h ∝ M (mass in the silo)")):
+        seen = set()
+        for run in np.unique(d["run"]):
+            sel = (d["run"] == run) & (d["kind"] == kind)
+            if not sel.any():
+                continue
+            k = int(d["reading"][sel][0])
+            ax.plot(d["t"][sel], d["h_rel"][sel], color=colors[k % len(colors)], lw=1,
+                    label=None if k in seen else labels[k])
+            seen.add(k)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("t since opening [s]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("h / h(0)")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    return [csv, save_png(fig, os.path.join(out_dir, "pea_silo_readings.png"))]
+
+
 def draw(fig_dir, runs, cases, summary):
     """All pea_silo figures (the pipeline's hook); returns the written paths (CSV and PNG)."""
-    pairs = _curves(runs, cases)
+    own = [c for c in cases if not c.get("variant")]
+    pairs = _curves(runs, own)
     order = [c for c, _ in pairs]
     files = []
     files += height_panels(fig_dir, pairs)
     files += discharged_mass(fig_dir, pairs)
     files += alpha_lambda_table(fig_dir, order)
+    files += readings_heights(fig_dir, runs, cases)
     return files
