@@ -1561,10 +1561,12 @@ def summarize(cases) -> Summary:
     early = early_warning_summary(cases)
     numbers = dict(
         dry_emptying_time_s=float(np.mean(dry)) if dry else None,
-        dry_emptying_time_definition="time from opening until 99 % of the bed mass has left (the level's own "
-                                     "reading: bed from the outlet plane, lid removed at once)",
+        dry_emptying_time_definition="time from opening until 99 % of the bed mass has left",
+        dry_emptying_time_reading="the level's own runs: bed from the outlet plane, lid removed at once (every "
+                                  "reading side by side: readings)",
         cases=[{k: c.get(k) for k in CASE_KEYS} for c in cases],
         early_warning=early,
+        early_warning_per_run=early["per_run"],
         early_warning_table=hits_and_misses(std),
         readings=readings,
         most_likely_reading=dict(MOST_LIKELY_READING, why=MOST_LIKELY_WHY),
@@ -1661,3 +1663,38 @@ STUDIES = {
         report_rows=early_warning_study_rows,
         build=build_early_warning),
 }
+
+
+def build_calibrated_sweep(runs) -> dict:
+    """The capillary sweep at the calibrated bridges (table written from the
+    pea_cohesion_test calibration): per c/c_max the outcomes and emptying times, the
+    blockade bracket, beside the Rumpf reading (the reference level's sweep)."""
+    cases = [dict(analyze_run(r), level=r.settings.get("level")) for r in runs]
+    cal = calibrated_cases(cases)
+    if not cal:
+        raise ValueError("calibrated_sweep: the study's runs hold no wet run with a given surface tension")
+    by_c = _by_c(cal)
+    table = [dict(c_over_cmax=cr, surface_tension_N_per_m=sel[0]["bridge_surface_tension_N_per_m"], n_runs=len(sel),
+                  n_blocked=sum(c["outcome"] == "blocked" for c in sel),
+                  n_emptied=sum(c["emptying_time_s"] is not None for c in sel),
+                  n_truncated=sum(c["outcome"] == "truncated" for c in sel),
+                  emptying_time_s=_mean([c["emptying_time_s"] for c in sel]))
+             for cr, sel in sorted(by_c.items())]
+    thr = blockade_threshold(cal)
+    return dict(table=table, blockade_bracket=list(thr) if thr else None, runs=_run_rows(cal),
+                cases=[{k: c.get(k) for k in CASE_KEYS} for c in cal])
+
+
+def calibrated_sweep_rows(study) -> list:
+    cases = study["cases"]
+    rows = _wet_time_rows(cases, "study_calibrated_", "calibrated bridges: ") + \
+        _blockade_rows(cases, "study_calibrated_", "calibrated bridges: ")
+    src = study.get("source", "")
+    return [dict(r, note=(r.get("note", "") + f"; {src}").strip("; ")) for r in rows]
+
+
+STUDIES["calibrated_sweep"] = Study(
+    title="pea_silo capillary sweep at the bridges calibrated against the DEM's bulk cohesion (pea_cohesion_test)",
+    required_keys=("table", "blockade_bracket", "cases"),
+    report_rows=calibrated_sweep_rows,
+    build=build_calibrated_sweep)

@@ -712,7 +712,7 @@ def test_issue17_tables_are_valid_and_cover_what_the_issue_asks(table):
 
 
 def test_studies_are_declared():
-    assert set(ps.STUDIES) == {"wet_box", "early_warning"}
+    assert set(ps.STUDIES) == {"wet_box", "early_warning", "calibrated_sweep"}
     for s in ps.STUDIES.values():
         assert s.build is not None and s.report_rows is not None and s.required_keys
 

@@ -88,3 +88,38 @@ def servo_strain_rate(compressive_stress_Pa: float, target_Pa: float, stiffness_
             raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
     rate = loop * (target_Pa - float(compressive_stress_Pa)) / (stiffness_Pa * tick_s)
     return -max(-max_rate_per_s, min(max_rate_per_s, rate))
+
+
+class StressServo:
+    """Proportional–integral servo of one cell axis on its compressive normal stress.
+
+    The proportional part is :func:`servo_strain_rate` (``loop`` of the estimated strain
+    error per tick at the stiffness E); a sheared packing flows, so its tangent
+    stiffness is far below E and a proportional servo alone leaves a steady error
+    (the stress droops while the bed dilates).  The integral part removes it: the
+    accumulated relative error, turned into a rate with the proportional gain over
+    ``integral_ticks`` ticks, supplies the compression the flow needs.  The integral is
+    clamped so that it alone never exceeds ``max_rate_per_s`` (no wind-up).
+    """
+
+    def __init__(self, target_Pa: float, max_rate_per_s: float, loop: float = 0.3, integral_ticks: float = 50.0):
+        for name, v in (("target_Pa", target_Pa), ("max_rate_per_s", max_rate_per_s), ("loop", loop),
+                        ("integral_ticks", integral_ticks)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be finite and > 0, got {v!r}")
+        self.target = float(target_Pa)
+        self.max_rate = float(max_rate_per_s)
+        self.loop = float(loop)
+        self.integral_ticks = float(integral_ticks)
+        self.integral = 0.0           # Σ relative error × tick [s]
+
+    def rate(self, compressive_stress_Pa: float, stiffness_Pa: float, tick_s: float) -> float:
+        """Strain rate [1/s] for this tick (negative = compress)."""
+        err = (self.target - float(compressive_stress_Pa)) / self.target
+        kp = self.loop * self.target / (stiffness_Pa * tick_s)          # [1/s] per unit relative error
+        ki = kp / (self.integral_ticks * tick_s)                        # [1/s²]
+        self.integral += err * tick_s
+        lim = self.max_rate / ki
+        self.integral = max(-lim, min(lim, self.integral))
+        r = kp * err + ki * self.integral
+        return -max(-self.max_rate, min(self.max_rate, r))

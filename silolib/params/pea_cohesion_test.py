@@ -83,15 +83,15 @@ def check_run_options(run: dict) -> dict:
 
 
 # smoke: a tiny cell, fast shear, short strain (the pipeline and the dry known answer);
-# reference: 500 grains, I = 1e-3, 30 % strain (docs/pea_silo.md, "Bulk cohesion").
+# reference: 500 grains, I = 1e-3, 40 % strain, steady from 20 % (docs/pea_silo.md, "Bulk cohesion").
 # No quick level: the calibration is a study of the reference's (its table), kept in
 # docs/studies/pea_cohesion_test_reference.json and shown beside every quick report.
 LEVELS = {
-    "smoke": dict(params=dict(n_grains=120, inertial_number=1e-2),
-                  run=dict(max_shear_strain=0.12, steady_from_strain=0.06, compaction_time_s=0.6,
+    "smoke": dict(params=dict(n_grains=250, inertial_number=1e-2),
+                  run=dict(max_shear_strain=0.25, steady_from_strain=0.1, compaction_time_s=1.0,
                            record_period_s=0.002)),
     "reference": dict(params=dict(),
-                      run=dict(max_shear_strain=0.3, steady_from_strain=0.15, compaction_time_s=1.5,
+                      run=dict(max_shear_strain=0.4, steady_from_strain=0.2, compaction_time_s=1.5,
                                record_period_s=0.01)),
 }
 for _spec in LEVELS.values():
