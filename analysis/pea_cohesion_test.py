@@ -149,7 +149,8 @@ def mohr_coulomb_fit(normal_stress_Pa, shear_stress_Pa, shear_stress_se_Pa=None)
     return dict(c=float(coef[0]), mu=float(coef[1]), friction_angle_deg=float(math.degrees(math.atan(coef[1]))),
                 c_se=c_se, mu_se=mu_se, tensile_strength=apex,
                 tensile_strength_se=(float(math.hypot(c_se / coef[1], coef[0] * mu_se / coef[1] ** 2))
-                                     if apex is not None else None), c_se_scatter=float(sc[0]) if dof > 0 else None, c_se_points=float(sp[0]),
+                                     if apex is not None else None),
+                c_se_scatter=float(sc[0]) if dof > 0 else None, c_se_points=float(sp[0]),
                 n=int(s.size), n_normal_stresses=int(n_levels))
 
 
@@ -321,7 +322,8 @@ def report_rows(curve, cal) -> list:
         if g == 0:
             note = (f"known answer c = 0: {'zero' if zero else 'NOT zero'} within {ZERO_COHESION_SE:g} SE; " + note)
         rows.append(row(f"bulk cohesion c of the DEM material (Mohr–Coulomb intercept, steady shear), {name} [Pa]",
-                        None, fit["c"], ours_text=f"{fit['c']:.0f} ± {fit['c_se']:.0f} Pa", headline=f"bulk_cohesion_g{g:g}",
+                        None, fit["c"], ours_text=f"{fit['c']:.0f} ± {fit['c_se']:.0f} Pa",
+                        headline=f"bulk_cohesion_g{g:g}",
                         note=note))
     for key, r in cal.get("rumpf", {}).items():
         cr = float(key)

@@ -587,7 +587,7 @@ def beverloo_hopper_slot_emptying_time(cross_section_m2, slot_width_m, grain_dia
     return float(cross_section_m2 / (C * F * math.sqrt(g) * b_eff ** 1.5))
 
 
-def beverloo_hopper_check(p, dem_times=None, paper_time=None) -> dict:
+def beverloo_hopper_check(p, dem_times=None) -> dict:
     """The Beverloo + Rose–Tanaka estimate of the dry emptying time for the geometry of
     ``p`` (a :class:`PeaSiloParams`: its bed, hopper and slot), with the bracket of
     stagnant-zone angles; the coefficient C each measured time implies (flat slot, and
@@ -1352,7 +1352,8 @@ def _beverloo_rows(checks) -> list:
                             f"{min(cf):.2f}-{max(cf):.2f} after F")
         where = "outlet plane" if chk["bed_datum"] == "outlet_plane" else "hopper top"
         rows.append(row(f"Beverloo slot (C = {chk['C']:g}, k = {chk['k']:g}) × Rose–Tanaka hopper factor "
-                        f"(θ = {chk['hopper_half_angle_deg']:.1f}°, β_d = 45–60°): dry T, {chk['bed_height_m']:g} m bed "
+                        f"(θ = {chk['hopper_half_angle_deg']:.1f}°, β_d = 45–60°): dry T, "
+                        f"{chk['bed_height_m']:g} m bed "
                         f"from the {where} [s]", None, 0.5 * (lo + hi), ours_text=f"{lo:.3f}–{hi:.3f} s",
                         headline=f"beverloo_rose_tanaka_{chk['bed_datum']}_{chk['bed_height_m']:g}",
                         note="; ".join(bits) + " (a C near 1 after F = consistent with Beverloo with a hopper)"))
@@ -1384,7 +1385,8 @@ def _wall_load_rows(cases) -> list:
         tot = [c["walls_total_load_fraction"] for c in sel if c["walls_total_load_fraction"] is not None]
         box = f"{1e3 * depth:.0f} mm deep" + ("" if fb or cr <= 0 else ", dry front/back walls")
         rows.append(row(f"bottom load before opening −F_z/(M g) (hopper walls + lid), c = {cr:g} c_max, {box} [1]",
-                        None, float(np.mean(v)), headline=f"wall_load_c{cr:g}_d{1e3 * depth:.0f}" + ("" if fb else "_nofb"),
+                        None, float(np.mean(v)),
+                        headline=f"wall_load_c{cr:g}_d{1e3 * depth:.0f}" + ("" if fb else "_nofb"),
                         ours_text=f"{np.mean(v):.3f} (range {min(v):.3f}–{max(v):.3f}, {len(v)} runs)",
                         note=f"< 1: the rest hangs on the front/back and side walls; all walls together "
                              f"{np.mean(tot):.3f} (≈ 1: the accounting closes)" if tot else ""))
@@ -1404,8 +1406,10 @@ def _wet_box_rows(table, base_bracket) -> list:
             key = dict(PAPER_WET_CASES).get(e["c_over_cmax"])
             text = (f"{e['n_blocked']}/{e['n_runs']} blocked, {e['n_emptied']} emptied"
                     + (f" (mean T {e['emptying_time_s']:.2f} s)" if e["emptying_time_s"] is not None else "")
-                    + (f", {e['n_truncated']} still flowing at {e['record_length_max_s']:.0f} s" if e["n_truncated"] else "")
-                    + (f"; bottom load {e['bottom_load_fraction']:.3f}" if e["bottom_load_fraction"] is not None else ""))
+                    + (f", {e['n_truncated']} still flowing at {e['record_length_max_s']:.0f} s"
+                       if e["n_truncated"] else "")
+                    + (f"; bottom load {e['bottom_load_fraction']:.3f}"
+                       if e["bottom_load_fraction"] is not None else ""))
             headline = f"wet_box_T_c{e['c_over_cmax']:g}_d{1e3 * depth:.0f}" + ("" if fb else "_nofb")
             if key is not None:
                 rows.append(row(f"thin-box check: emptying time at c = {e['c_over_cmax']:g} c_max, {box} [s]",

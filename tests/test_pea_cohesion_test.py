@@ -199,8 +199,8 @@ def test_module_implements_the_scenario_interface():
 @pytest.mark.parametrize("name", ["smoke", "reference"])
 def test_tables_valid(name):
     header, rows, _ = read_table(os.path.join(TABLES, f"pea_cohesion_test.{name}.table"))
-    ids = {params_for_level("pea_cohesion_test", r["level"], {k: v for k, v in r.items() if k not in RUN_COLUMNS}).state_id
-           for r in rows}
+    ids = {params_for_level("pea_cohesion_test", r["level"],
+                            {k: v for k, v in r.items() if k not in RUN_COLUMNS}).state_id for r in rows}
     assert len(ids) == len(rows) and all(r["level"] == name for r in rows)
     by_g = {}
     for r in rows:

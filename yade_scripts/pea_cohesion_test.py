@@ -170,7 +170,8 @@ def main(ctx):
     compacted = reason == "condition"
     s = state["stress_yade"]
     if not compacted:
-        raise ValueError(f"compaction_time_s: the cell did not reach {target:g} Pa within {100 * COMPACT_TOLERANCE:g} % on every axis in "
+        raise ValueError(f"compaction_time_s: the cell did not reach {target:g} Pa within "
+                         f"{100 * COMPACT_TOLERANCE:g} % on every axis in "
                          f"{run['compaction_time_s']} s (stresses {-s[0, 0]:.4g}, {-s[1, 1]:.4g}, {-s[2, 2]:.4g} Pa)")
     solid_fraction_compacted = volume_solid / O.cell.volume
     t_shear = O.time
