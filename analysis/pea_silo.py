@@ -436,6 +436,7 @@ EMPTYING_TIME_READINGS = {
     "last_grain": "time the last grain crossed the outlet plane (= the camera's free surface at h ≤ 1 % of "
                   "h_bed: any grain left in the silo stands ≥ 3.3 mm > 1 % of 0.21 m high)",
 }
+EMPTYING_TIME_SHORT = {"mass_99": "99 % of the mass out", "last_grain": "the last grain out"}
 #: the paper's most likely reading, and why (headline row of the readings)
 MOST_LIKELY_READING = dict(bed_datum="outlet_plane", gate="sliding", gate_speed_m_s=DEFAULT_GATE_SPEED_M_S,
                            emptying_time="last_grain")
@@ -1302,7 +1303,7 @@ def _reading_rows(readings) -> list:
         text = ("n/a (the run did not record the last grain)" if T is None else
                 f"{T:.3f} s (± {_fmt(e['emptying_time_sd_s'])}, {e['n_with_time']} runs); α free surface "
                 f"{_fmt(e['alpha_free_surface'])}, α h ∝ M {_fmt(e['alpha_mass'])}")
-        rows.append(row(f"dry T, {e['label']}, T = {e['emptying_time_definition'].replace('_', ' ')} [s]",
+        rows.append(row(f"dry T, {e['label']}, T = {EMPTYING_TIME_SHORT[e['emptying_time_definition']]} [s]",
                         PAPER["T_d"], T, headline=_reading_headline(e), ours_text=text,
                         note=("the paper's most likely reading; " if e["most_likely"] else "")
                         + e["emptying_time_meaning"]))
