@@ -2,7 +2,10 @@
 by the current pipeline, gives every number of the summary.json files that the
 previous analysis code wrote for the same runs (tests/data/refactor_baseline/, made by
 ``./run_all.sh --level smoke`` at commit 6c8c085, before the refactor; smoke runs are
-deterministic at one thread).  Keys added since are allowed; cost and bookkeeping keys
+deterministic at one thread).  pea_silo's file was made again after its runs were made
+to continue until the last grain is out (a longer record of the same physics: the
+discharged fraction and the summary's early-warning layout changed; the new analysis
+gives the old numbers exactly on the old run files).  Keys added since are allowed; cost and bookkeeping keys
 (CPU time, throughput, figure paths, report text) are not compared.  A scenario whose
 smoke physics changed since (other state_ids) is skipped by name: regenerate its
 baseline only with a reason."""
