@@ -335,3 +335,162 @@ def vibrating_panel_box(width: float, height: float, orifice_diameter: float,
         zt = height + max(extension_height, 0.0)
         mesh = mesh + quad((-g, -g, zt), (-g, g, zt), (g, g, zt), (g, -g, zt), "top")
     return mesh
+
+
+# ---- silo_bottoms_2d: the Λ-roof reading of the double bottom, and bottoms of any profile ---
+
+def lambda_roof_bottom_profile(width: float, outlet_width: float, roof_base_width: float = 0.0,
+                               roof_angle_deg: float = 45.0):
+    """A flat floor (z = 0) with two slot outlets, each centred in its half of the width,
+    and a Λ roof standing on the floor between them (seed 002's double bottom read as a
+    flat plate with two openings under a 45° roof).
+
+    The roof's base, ``roof_base_width`` [m] wide (0 = the whole floor between the
+    outlets' inner edges), is centred at x = width/2; its two faces rise at
+    ``roof_angle_deg`` from the horizontal to the apex.  Returns ``(polylines, gaps,
+    roof_height)`` as :func:`slot_bottom_profile` (polylines in +x, gaps the outlet
+    intervals at z = 0, roof_height the apex height [m]).  A roof wider than the floor
+    between the outlets would close an outlet, one wider than the silo would leave it:
+    both are refused.
+    """
+    _check_positive(width=width, outlet_width=outlet_width)
+    if not (0.0 < roof_angle_deg < 90.0):
+        raise ValueError(f"roof_angle_deg: must be in (0, 90) degrees, got {roof_angle_deg!r}")
+    if not (math.isfinite(roof_base_width) and roof_base_width >= 0):
+        raise ValueError(f"roof_base_width: must be a finite number >= 0, got {roof_base_width!r}")
+    cell = 0.5 * width
+    if outlet_width >= cell:
+        raise ValueError(f"outlet_width: {outlet_width} m must be smaller than the width available per outlet "
+                         f"({cell} m)")
+    xl0, xr0 = 0.5 * cell - 0.5 * outlet_width, 0.5 * cell + 0.5 * outlet_width
+    xl1, xr1 = 1.5 * cell - 0.5 * outlet_width, 1.5 * cell + 0.5 * outlet_width
+    gap = xl1 - xr0
+    base = gap if roof_base_width == 0 else float(roof_base_width)
+    if base >= width:
+        raise ValueError(f"roof_base_width: a roof {base} m wide leaves the silo ({width} m wide)")
+    if base > gap * (1 + 1e-12):
+        raise ValueError(f"roof_base_width: a roof {base} m wide closes an outlet (the floor between the outlets "
+                         f"is {gap:.6g} m)")
+    xc = 0.5 * width
+    h = 0.5 * base * math.tan(math.radians(roof_angle_deg))
+    middle = [(xr0, 0.0), (xc - 0.5 * base, 0.0), (xc, h), (xc + 0.5 * base, 0.0), (xl1, 0.0)]
+    clean = [middle[0]]
+    for q in middle[1:]:
+        if math.dist(q, clean[-1]) > 1e-12:
+            clean.append(q)
+    polylines = [[(0.0, 0.0), (xl0, 0.0)], clean, [(xr1, 0.0), (width, 0.0)]]
+    return polylines, [(xl0, xr0), (xl1, xr1)], h
+
+
+def profile_height(x, polylines):
+    """Height [m] of a bottom given as ``polylines`` (x-increasing, as
+    :func:`slot_bottom_profile` returns them) at ``x`` [m]; 0 over the gaps."""
+    x = np.asarray(x, float)
+    z = np.zeros_like(x)
+    for line in polylines:
+        xs = np.array([p[0] for p in line])
+        zs = np.array([p[1] for p in line])
+        if len(xs) < 2:
+            continue
+        sel = (x >= xs[0]) & (x <= xs[-1])
+        z[sel] = np.interp(x[sel], xs, zs)
+    return z
+
+
+def profile_max_slope_deg(polylines) -> float:
+    """Steepest face of a bottom profile, from the horizontal [deg]."""
+    out = 0.0
+    for line in polylines:
+        for (xa, za), (xb, zb) in zip(line[:-1], line[1:]):
+            out = max(out, math.degrees(math.atan2(abs(zb - za), abs(xb - xa))))
+    return out
+
+
+def profile_wall_length(polylines) -> float:
+    """Total length [m] of the bottom wall in the x–z plane (outlet gaps excluded)."""
+    return float(sum(math.dist(a, b) for line in polylines for a, b in zip(line[:-1], line[1:])))
+
+
+def segments_at_outlets(polylines, n_segments: int) -> list:
+    """Indices of the ``n_segments`` equal-length bottom segments (numbered along the
+    wall from the left, gaps skipped: :func:`slot_silo_from_profile`) that touch an
+    outlet edge: one segment when an edge lies inside it, two when it lies on a
+    boundary between segments."""
+    if not (isinstance(n_segments, int) and n_segments >= 1):
+        raise ValueError(f"n_segments: must be an integer >= 1, got {n_segments!r}")
+    lengths = [sum(math.dist(a, b) for a, b in zip(l[:-1], l[1:])) for l in polylines]
+    seg_len = sum(lengths) / n_segments
+    out = set()
+    s = 0.0
+    for ln in lengths[:-1]:           # an outlet after every polyline but the last
+        s += ln
+        x = s / seg_len
+        if abs(x - round(x)) < 1e-9:
+            out.update({int(round(x)) - 1, int(round(x))})
+        else:
+            out.add(min(int(math.floor(x)), n_segments - 1))
+    return sorted(k for k in out if 0 <= k < n_segments)
+
+
+def outlet_wall_angles_deg(polylines) -> list:
+    """Per outlet, the angles [deg] from the horizontal of the bottom walls at its left
+    and right edges, each rising away from the outlet (0 for a flat floor, > 0 for a
+    wall going up; a Λ roof's face next to an outlet counts as rising)."""
+    out = []
+    for left, right in zip(polylines[:-1], polylines[1:]):
+        (xa, za), (xb, zb) = left[-2], left[-1]
+        (xc, zc), (xd, zd) = right[0], right[1]
+        out.append((math.degrees(math.atan2(za - zb, xb - xa)), math.degrees(math.atan2(zd - zc, xd - xc))))
+    return out
+
+
+def slot_silo_from_profile(width: float, depth: float, height: float, polylines, gaps,
+                           n_segments: int = 10, with_front_back: bool = False):
+    """A slot silo (uniform in depth y) whose bottom is any profile: ``polylines`` (x–z
+    points running in +x, from x = 0 to x = width) with the outlet ``gaps`` between
+    them (as :func:`slot_bottom_profile` and :func:`lambda_roof_bottom_profile` return).
+
+    The side walls run from the profile's end heights up to ``height``.  Groups as
+    :func:`slot_silo_wall_segments`: ``wall_left``, ``wall_right``, ``wall_band_0``,
+    ``bottom`` and ``bottom_segment_k`` (``n_segments`` pieces of equal wall length,
+    numbered from the left, gaps skipped), ``outlet_lid_j`` and ``outlet_lid``, and
+    ``front``/``back`` if asked.  Returns ``(mesh, segment_lengths)``.
+    """
+    _check_positive(width=width, depth=depth, height=height)
+    if not (isinstance(n_segments, int) and n_segments >= 1):
+        raise ValueError(f"n_segments: must be an integer >= 1, got {n_segments!r}")
+    if len(polylines) != len(gaps) + 1:
+        raise ValueError(f"gaps: {len(gaps)} outlets need {len(gaps) + 1} bottom polylines, got {len(polylines)}")
+    if abs(polylines[0][0][0]) > 1e-12 or abs(polylines[-1][-1][0] - width) > 1e-12:
+        raise ValueError("polylines: the bottom must run from x = 0 to x = width")
+    top = max(z for line in polylines for _, z in line)
+    if top >= height:
+        raise ValueError(f"height: {height} m must exceed the highest point of the bottom {top:.4g} m")
+    mesh = Mesh.empty()
+    z_left, z_right = polylines[0][0][1], polylines[-1][-1][1]
+    mesh = mesh + extrude_profile_y([(0.0, height), (0.0, z_left)], 0.0, depth, ["wall_left"]).with_group("wall_band_0")
+    mesh = mesh + extrude_profile_y([(width, z_right), (width, height)], 0.0, depth, ["wall_right"]).with_group("wall_band_0")
+    for j, (xl, xr) in enumerate(gaps):
+        lid = extrude_profile_y([(xl, 0.0), (xr, 0.0)], 0.0, depth, [f"outlet_lid_{j}"])
+        mesh = mesh + lid.with_group("outlet_lid")
+    if with_front_back:
+        outline = [(0.0, height)]
+        for line in polylines:
+            outline += [p for p in line if math.dist(p, outline[-1]) > 1e-12]
+        outline.append((width, height))
+        mesh = mesh + _planar_polygon_y(outline, 0.0, "front") + _planar_polygon_y(outline, depth, "back").flipped()
+    lengths = [sum(math.dist(a, b) for a, b in zip(l[:-1], l[1:])) for l in polylines]
+    seg_len = float(sum(lengths)) / n_segments
+    cuts = [k * seg_len for k in range(1, n_segments)]
+    s0 = 0.0
+    for line, ln in zip(polylines, lengths):
+        if ln <= 1e-12:
+            continue
+        for piece in _split_polyline_at_arclength(line, s0, cuts):
+            pl = sum(math.dist(a, b) for a, b in zip(piece[:-1], piece[1:]))
+            k = min(int((s0 + 0.5 * pl) / seg_len), n_segments - 1)
+            s0 += pl
+            for a, b in zip(piece[:-1], piece[1:]):
+                m = extrude_profile_y([a, b], 0.0, depth, ["bottom"])
+                mesh = mesh + m.with_group(f"bottom_segment_{k}")
+    return mesh, np.full(n_segments, seg_len)
