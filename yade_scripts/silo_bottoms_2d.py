@@ -18,10 +18,13 @@ import numpy as np  # noqa: E402
 import yade  # noqa: E402
 
 from analysis import io  # noqa: E402
-from analysis.silo_bottoms_2d import ARCH_MIN_GRAINS  # noqa: E402  (grains over an outlet for an arch)
+from analysis.silo_bottoms_2d import ARCH_MIN_GRAINS, check_mass_fractions  # noqa: E402  (arch: grains over an outlet)
 from silolib import particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
-from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments  # noqa: E402
+from silolib import materials as silo_materials  # noqa: E402
+from silolib.geometry.box import (outlet_wall_angles_deg, profile_height, profile_max_slope_deg,  # noqa: E402
+                                  segments_at_outlets, slot_bottom_height, slot_silo_from_profile,
+                                  slot_silo_wall_segments)
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, bodies_in_scene, engine_list,  # noqa: E402
                                          group_force, labelled, viscel_materials)
@@ -43,26 +46,71 @@ MAX_ARCH_SNAPSHOTS = 400     # bound on the number of arch snapshots stored per 
 DISCHARGE_END = {"emptied": "empty", "blocked": "no flow", None: "duration"}
 
 
-def materials_for(p):
-    """Grain and wall ViscElMat giving the seed's contact constants (series rule:
-    wall = rigid, so grain–wall = 2 × grain–grain for kn and cn)."""
+def contact_values(p, cap):
+    """Grain–grain and grain–wall contact constants (kn, ks, cn [N/m, N s/m]) at the
+    damping-ratio cap ``cap`` (series rule: wall = rigid, so grain–wall = 2 × grain–grain
+    for kn and, up to critical damping, for cn)."""
     kn_gw, ks_gw = p.wall_contact_stiffness()
-    damp = p.contact_damping()
-    cn_gw = min(damp["cn_wall"], 2 * damp["cn_grain"])
-    grain, wall = viscel_materials(dict(kn=p.kn_grain_N_m, ks=p.ks_grain_N_m, cn=damp["cn_grain"]),
-                                   dict(kn=kn_gw, ks=ks_gw, cn=cn_gw), grain_density_kg_m3=p.density_kg_m3,
+    damp = p.contact_damping(cap)
+    return (dict(kn=p.kn_grain_N_m, ks=p.ks_grain_N_m, cn=damp["cn_grain"]),
+            dict(kn=kn_gw, ks=ks_gw, cn=damp["cn_wall_used"]), damp)
+
+
+def materials_for(p, cap=None):
+    """Grain and wall ViscElMat giving the seed's contact constants at the damping-ratio
+    cap ``cap`` (default ``max_damping_ratio``)."""
+    gg, gw, damp = contact_values(p, cap)
+    grain, wall = viscel_materials(gg, gw, grain_density_kg_m3=p.density_kg_m3,
                                    friction_grain=p.friction_grain, friction_wall=p.friction_wall)
-    info = dict(kn_grain_contact_N_per_m=p.kn_grain_N_m, kn_wall_contact_N_per_m=kn_gw,
-                ks_wall_contact_N_per_m=ks_gw, cn_grain_contact_N_s_per_m=damp["cn_grain"],
-                cn_wall_contact_N_s_per_m=cn_gw,
+    info = dict(kn_grain_contact_N_per_m=p.kn_grain_N_m, kn_wall_contact_N_per_m=gw["kn"],
+                ks_wall_contact_N_per_m=gw["ks"], cn_grain_contact_N_s_per_m=gg["cn"],
+                cn_wall_contact_N_s_per_m=gw["cn"],
                 damping_ratio_seed_grain=damp["zeta_seed_grain"],
-                damping_ratio_seed_wall=damp["zeta_seed_wall"])
+                damping_ratio_seed_wall=damp["zeta_seed_wall"],
+                damping_ratio_grain=damp["zeta_grain"], damping_ratio_wall=damp["zeta_wall"])
     return grain, wall, info
+
+
+def raise_damping(p, grain_mat, wall_mat, wall_mat_id):
+    """Set the discharge's dashpots (cap ``max_damping_ratio``) on the two materials and
+    on every existing contact.  Ip2_ViscElMat_ViscElMat_ViscElPhys builds a contact's
+    ViscElPhys once, when the contact is created, and never updates it, so the contacts
+    of the settled bed keep their cn unless it is set on each of them; contacts created
+    later take the new material values.  Returns the number of contacts changed."""
+    O = yade.wrapper.Omega()
+    gg, gw, _ = contact_values(p, p.max_damping_ratio)
+    grain_c, wall_c = silo_materials.viscel_material_constants(gg, gw)
+    grain_mat.cn, wall_mat.cn = grain_c["cn"], wall_c["cn"]
+    # each contact gets what the Ip2 would give a new one: the series value of its two
+    # materials' cn (contactParameterCalculation in YADE's ViscoelasticPM.cpp)
+    series = {False: 1.0 / (2.0 / grain_c["cn"]), True: 1.0 / (1.0 / grain_c["cn"] + 1.0 / wall_c["cn"])}
+    n = 0
+    for I in O.interactions:
+        if not I.isReal:
+            continue
+        on_wall = (O.bodies[I.id1].material.id == wall_mat_id or O.bodies[I.id2].material.id == wall_mat_id)
+        I.phys.cn = series[on_wall]
+        n += 1
+    return n
+
+
+def contact_dashpot_ranges(wall_mat_id) -> dict:
+    """(min, max) of the normal dashpot cn [N s/m] over the real grain–grain and
+    grain–wall contacts now (a check that every contact carries the intended value)."""
+    O = yade.wrapper.Omega()
+    vals = {"grain": [], "wall": []}
+    for I in O.interactions:
+        if I.isReal:
+            on_wall = (O.bodies[I.id1].material.id == wall_mat_id or O.bodies[I.id2].material.id == wall_mat_id)
+            vals["wall" if on_wall else "grain"].append(float(I.phys.cn))
+    return {f"contact_cn_{k}_range_N_s_per_m": ([min(v), max(v)] if v else []) for k, v in vals.items()}
 
 
 def main(ctx):
     # ---- parameters ---------------------------------------------------------------
     p, run = ctx.params, ctx.run_options
+    # the equal-mass comparison's fractions (a run option, read back by the analysis)
+    check_mass_fractions(run.get("mass_fractions", ()))
     O = yade.wrapper.Omega()
     W, n_out, w_out, angle = p.silo_width_m, p.n_outlets, p.outlet_width_m, p.hopper_angle_deg
     cell = W / n_out
@@ -73,10 +121,18 @@ def main(ctx):
                                           p.n_large, seed=p.seed)
     spacing = LATTICE_GAP * diam.max()
 
-    def above_bottom(pts):
-        zb = slot_bottom_height(pts[:, 0], W, w_out, angle, n_out)
-        # the lattice place must clear the inclined wall by half a spacing (normal distance)
-        return pts[:, 2] >= zb + 0.5 * spacing / math.cos(math.radians(angle)) + 1e-4
+    polylines, _, _ = p.bottom_profile()
+    if p.lambda_roof:
+        slope = profile_max_slope_deg(polylines)
+
+        def above_bottom(pts):
+            zb = profile_height(pts[:, 0], polylines)
+            return pts[:, 2] >= zb + 0.5 * spacing / math.cos(math.radians(slope)) + 1e-4
+    else:
+        def above_bottom(pts):
+            zb = slot_bottom_height(pts[:, 0], W, w_out, angle, n_out)
+            # the lattice place must clear the inclined wall by half a spacing (normal distance)
+            return pts[:, 2] >= zb + 0.5 * spacing / math.cos(math.radians(angle)) + 1e-4
 
     centres = particles.loose_lattice((0, y_mid - 0.501 * spacing, 0), (W, y_mid + 0.501 * spacing, 20 * p.silo_height_m),
                                       spacing, p.n_grains, seed=p.seed, inside=above_bottom,
@@ -85,9 +141,18 @@ def main(ctx):
     fill_top = max(p.silo_height_m, centres[:, 2].max() + spacing)
 
     # ---- geometry -------------------------------------------------------------------
-    mesh, seg_len = slot_silo_wall_segments(W, FACET_DEPTH_M, fill_top, w_out, angle, n_out,
-                                            n_segments=p.n_bottom_segments, with_front_back=False)
-    grain_mat, wall_mat, mat_info = materials_for(p)
+    if p.lambda_roof:
+        mesh, seg_len = slot_silo_from_profile(W, FACET_DEPTH_M, fill_top, polylines, p.bottom_profile()[1],
+                                               n_segments=p.n_bottom_segments)
+    else:
+        mesh, seg_len = slot_silo_wall_segments(W, FACET_DEPTH_M, fill_top, w_out, angle, n_out,
+                                                n_segments=p.n_bottom_segments, with_front_back=False)
+    seg_at_outlets = segments_at_outlets(polylines, p.n_bottom_segments)
+    wall_angles = outlet_wall_angles_deg(polylines)
+    settle_cap = p.settle_damping_cap
+    grain_mat, wall_mat, mat_info = materials_for(p)      # the discharge's contacts (recorded)
+    if p.damping_switch:                                  # the bed settles with the lesser dashpots
+        grain_mat, wall_mat, _ = materials_for(p, settle_cap)
     gid = O.materials.append(grain_mat)
     wid = O.materials.append(wall_mat)
     faces = add_mesh(mesh, wall_mat)
@@ -184,6 +249,12 @@ def main(ctx):
     ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=0.15 + t_fall,
                   until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
     newton.damping = 0.0
+    # the discharge's dashpots (over-damped when max_damping_ratio > 1) replace the
+    # settling's on the materials and on every contact of the settled bed, with the step
+    # their damped critical step allows (p.discharge_timestep(); the relax phase lets the
+    # bed adjust to them before the outlets open)
+    n_switched = raise_damping(p, grain_mat, wall_mat, wid) if p.damping_switch else 0
+    O.dt = p.discharge_timestep()
     ctx.run_phase("relax", duration_s=0.05)
 
     def snapshot():
@@ -275,6 +346,10 @@ def main(ctx):
         "segment_length": io.Series(seg_len, "m", "length of each bottom segment in the x-z plane"),
         "outlet_centres": io.Series(np.array(p.outlet_centres_m()), "m", "x of each outlet's centre"),
         "snapshot_time": io.Series(np.array([s[0] for s in snaps]), "s", "time of each snapshot"),
+        "outlet_segments": io.Series(np.array(seg_at_outlets, int), "1",
+                                     "bottom segments that touch an outlet edge (numbered from the left)"),
+        "bottom_profile_xz": io.Series(np.array([q for line in polylines for q in list(line) + [(np.nan, np.nan)]],
+                                                float), "m", "bottom outline (x, z), pieces separated by NaN rows"),
     }
     arch_rows = np.array([r for _, _, rows in arch_snaps for r in rows], float).reshape(-1, 5)
     fields["arch_snapshot_time"] = io.Series(np.array([a[0] for a in arch_snaps], float), "s",
@@ -296,7 +371,13 @@ def main(ctx):
                                          critical_timestep_s=p.critical_timestep_s(),
                                          fill_height_m=fill_top, pressure_thickness_m=p.pressure_thickness_m,
                                          n_outlets=n_out, outlet_width_m=w_out, hopper_angle_deg=angle,
-                                         n_snapshots=len(snaps), **mat_info))
+                                         n_snapshots=len(snaps), double_bottom_reading=p.double_bottom_reading,
+                                         outlet_wall_angles_deg=[list(a) for a in wall_angles],
+                                         settle_timestep_s=p.timestep(), discharge_timestep_s=p.discharge_timestep(),
+                                         damped_critical_timestep_s=p.damped_critical_timestep_s(),
+                                         settle_damping_ratio_grain=p.contact_damping(settle_cap)["zeta_grain"],
+                                         damping_switched_contacts=int(n_switched),
+                                         **contact_dashpot_ranges(wid), **mat_info))
 
 
 run_scene("silo_bottoms_2d", main)
