@@ -143,7 +143,7 @@ def outline_csv(items, path):
     cols = dict(bottom=[], x=[], z=[])
     for c, a in items:
         p = a["geometry"]
-        lines, _, _ = slot_bottom_profile(p["width"], p["outlet_width"], p["angle"], p["n_outlets"])
+        lines = _profile_lines(p)
         lines = [[(0.0, p["height"])] + lines[0]] + lines[1:-1] + [lines[-1] + [(p["width"], p["height"])]]
         for line in lines:
             for x, z in list(line) + [(np.nan, np.nan)]:
@@ -151,6 +151,26 @@ def outline_csv(items, path):
                 cols["x"].append(x)
                 cols["z"].append(z)
     return io.write_csv(path, cols, dict(x="m", z="m"))
+
+
+def _profile_lines(geometry) -> list:
+    """The bottom's polylines of a run: its stored outline (NaN rows separate the
+    pieces), else the hopper profile of its width, outlet and angle."""
+    prof = geometry.get("profile")
+    if prof is None:
+        lines, _, _ = slot_bottom_profile(geometry["width"], geometry["outlet_width"], geometry["angle"],
+                                          geometry["n_outlets"])
+        return lines
+    lines, cur = [], []
+    for x, z in np.asarray(prof, float).reshape(-1, 2):
+        if np.isfinite(x):
+            cur.append((float(x), float(z)))
+        elif cur:
+            lines.append(cur)
+            cur = []
+    if cur:
+        lines.append(cur)
+    return lines
 
 
 def pattern_png(csv_path, png_path, dead_threshold_m, outline_path=None, titles=None):
@@ -219,7 +239,7 @@ def arches_csv(items, path):
     panel (event) index, bottom, outlet, time since opening [s], x, z, r [m] and
     in_arch (1 for the arch found by analysis.silo_bottoms_2d.arch_grains)."""
     cols = {k: [] for k in ("panel", "outlet", "t", "x", "z", "r", "in_arch", "bottom_code", "outlet_width",
-                            "wall_angle")}
+                            "wall_angle", "wall_angle_left", "wall_angle_right")}
     k = 0
     for cs, a in items:
         for v in a["arches"]:
@@ -238,11 +258,15 @@ def arches_csv(items, path):
             cols["bottom_code"] += [an.BOTTOM_ORDER.index(cs["bottom"])] * n
             cols["outlet_width"] += [a["geometry"]["outlet_width"]] * n
             cols["wall_angle"] += [a["geometry"]["angle"]] * n
+            sides = (a["geometry"].get("wall_angles") or [[a["geometry"]["angle"]] * 2] * (v["outlet"] + 1))[v["outlet"]]
+            cols["wall_angle_left"] += [sides[0]] * n
+            cols["wall_angle_right"] += [sides[1]] * n
             k += 1
     if k == 0:
         return None
     return io.write_csv(path, {c: np.array(v, float) for c, v in cols.items()},
-                        dict(t="s", x="m", z="m", r="m", outlet_width="m", wall_angle="deg"))
+                        dict(t="s", x="m", z="m", r="m", outlet_width="m", wall_angle="deg", wall_angle_left="deg",
+                             wall_angle_right="deg"))
 
 
 def arches_png(csv_path, png_path):
@@ -259,8 +283,10 @@ def arches_png(csv_path, png_path):
                      f"t = {d['t'][i0]:.2f} s\n{int(d['in_arch'][sel].sum())} arch grains", fontsize=8)
         ax.set_aspect("equal")
         lim = 1e3 * max(np.abs(d["x"][sel]).max(), d["z"][sel].max()) + 5
-        half, a = 0.5e3 * d["outlet_width"][i0], np.radians(d["wall_angle"][i0])
-        for sign in (-1, 1):   # the bottom walls from the outlet edges
+        half = 0.5e3 * d["outlet_width"][i0]
+        sides = {-1: d.get("wall_angle_left", d["wall_angle"])[i0], 1: d.get("wall_angle_right", d["wall_angle"])[i0]}
+        for sign, deg in sides.items():   # the bottom walls from the outlet edges
+            a = np.radians(deg)
             ax.plot([sign * half, sign * (half + 2 * lim * np.cos(a))], [0.0, 2 * lim * np.sin(a)], "k-", lw=1)
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-10, lim)
@@ -309,13 +335,211 @@ def arch_study_png(csv_path, png_path, labels):
     return save_png(fig, png_path)
 
 
+BROKE_BY_CODE = {"standing": 0, "other_outlet_flow": 1, "unforced": 2}
+
+
+def arch_timeline_csv(items, flowing_path, events_path):
+    """Double-bottom runs, one block each: t [s since opening] and flowing_k_left/right
+    (0/1: a grain left that outlet within the arch window); and one row per arch event:
+    run k, outlet, start and end [s], broke_by code (:data:`BROKE_BY_CODE`)."""
+    t_max = max(a["series"]["t_end"] for _, a in items)
+    t = np.arange(0.0, t_max + TIMELINE_DT_S, TIMELINE_DT_S)
+    cols = dict(t=t)
+    ev = dict(run=[], outlet=[], t_start=[], t_end=[], broke_by=[])
+    for k, (c, a) in enumerate(items):
+        s = a["series"]
+        tt, fl = an.flowing_timeline(s["ex_t"], s["outlet"], 2, 0.0, s["t_end"], a["window"], TIMELINE_DT_S)
+        for j, side in enumerate(("left", "right")):
+            v = np.interp(t, tt, fl[:, j], right=np.nan)
+            cols[f"flowing_{k}_{side}"] = np.where(t <= s["t_end"], np.round(v), np.nan)
+        for e in a["events"]:
+            ev["run"].append(k)
+            ev["outlet"].append(e["outlet"])
+            ev["t_start"].append(e["t_start_s"])
+            ev["t_end"].append(e["t_end_s"])
+            ev["broke_by"].append(BROKE_BY_CODE[e["broke_by"]])
+    io.write_csv(flowing_path, cols, dict(t="s"))
+    io.write_csv(events_path, {k: np.array(v, float) for k, v in ev.items()}, dict(t_start="s", t_end="s"))
+    return flowing_path, events_path
+
+
+def arch_timeline_png(flowing_path, events_path, png_path, labels):
+    """Which outlet flows (thin bars) and the arches (thick bars over the outlet: grey =
+    still standing at the end, red = broke while the other outlet flowed, blue = broke
+    with no flow elsewhere), one row per double-bottom run."""
+    d = io.read_csv(flowing_path)
+    e = io.read_csv(events_path) if os.path.getsize(events_path) and open(events_path).read().count("\n") > 1 else None
+    n = len(labels)
+    colours = {0: "0.4", 1: "C3", 2: "C0"}
+    names = {0: "arch standing at the end", 1: "arch broke, other outlet flowing", 2: "arch broke, no flow elsewhere"}
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 0.9 * n + 1.4))
+    seen = set()
+    for k, lab in enumerate(labels):
+        y = n - 1 - k
+        for j, side in enumerate(("left", "right")):
+            v = d[f"flowing_{k}_{side}"]
+            ok = np.isfinite(v)
+            ax.fill_between(d["t"][ok], y + 0.05 + 0.45 * j, y + 0.05 + 0.45 * j + 0.15 * v[ok], step="post",
+                            color="C2", lw=0, label="outlet flowing" if (k == 0 and j == 0) else None)
+            ax.plot(d["t"][ok][-1:], [y + 0.5], "k|", ms=12)
+        if e is not None:
+            sel = np.atleast_1d(e["run"]) == k
+            for o, t0, t1, b in zip(np.atleast_1d(e["outlet"])[sel], np.atleast_1d(e["t_start"])[sel],
+                                    np.atleast_1d(e["t_end"])[sel], np.atleast_1d(e["broke_by"])[sel]):
+                b = int(b)
+                ax.broken_barh([(t0, t1 - t0)], (y + 0.25 + 0.45 * int(o), 0.2), color=colours[b],
+                               label=names[b] if b not in seen else None)
+                seen.add(b)
+    ax.set_yticks([n - 1 - k + 0.5 for k in range(n)])
+    ax.set_yticklabels(labels, fontsize=7)
+    ax.set_xlabel("time since opening [s]")
+    ax.set_title("double bottom: outlets flowing (lower band of a row: left, upper: right) and arches; | = end of run",
+                 fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return save_png(fig, png_path)
+
+
+def damping_csv(data, path):
+    """Damping study: ζ, bottom code, time step [s], grains/s, kg/s, arched (0/1)."""
+    rows = data["damping_study"]
+    cols = dict(zeta=[r["zeta"] for r in rows], bottom=[BOTTOM_CODE[r["bottom"]] for r in rows],
+                timestep=[r["timestep_s"] for r in rows], grains_per_s=[r["grains_per_s"] for r in rows],
+                kg_per_s=[r["mean_flow_rate_kg_per_s"] for r in rows], arched=[float(r["arched"]) for r in rows])
+    return io.write_csv(path, cols, dict(timestep="s", grains_per_s="1/s", kg_per_s="kg/s"))
+
+
+def damping_png(csv_path, png_path, seed_bound):
+    d = io.read_csv(csv_path)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for b, k in BOTTOM_CODE.items():
+        sel = d["bottom"] == k
+        if not sel.any():
+            continue
+        order = np.argsort(d["zeta"][sel])
+        ax.plot(d["zeta"][sel][order], d["grains_per_s"][sel][order], "o-", color=f"C{k}", label=b)
+        arched = sel & (d["arched"] > 0)
+        ax.plot(d["zeta"][arched], d["grains_per_s"][arched], "kx", ms=9, label="arched" if k == 2 else None)
+    ax.axhline(seed_bound, color="k", ls="--", lw=1, label=f"seed: <= {seed_bound:.0f} grains/s")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    return finish_figure(fig, ax, png_path, xlabel="normal damping ratio zeta of the lightest pair [1]",
+                         ylabel="mean discharge rate [grains/s]", legend=dict(fontsize=8), layout=True)
+
+
+def equal_mass_csv(data, path):
+    """Equal-mass study, long format: quantity code (0 flow rate [kg/s], 1 mean bottom
+    pressure [Pa], 2 bottom force / bed weight), bottom code, fraction, seed index, value."""
+    cols = dict(quantity=[], bottom=[], fraction=[], seed=[], value=[])
+    for q, key in enumerate(("flow_rate_at_mass_fraction", "bottom_pressure_at_mass_fraction",
+                             "normalised_bottom_pressure")):
+        for f, samples in data["values"][key].items():
+            for b, vals in samples.items():
+                for i, v in enumerate(vals):
+                    if v is None:
+                        continue
+                    cols["quantity"].append(q)
+                    cols["bottom"].append(BOTTOM_CODE[b])
+                    cols["fraction"].append(float(f))
+                    cols["seed"].append(i)
+                    cols["value"].append(v)
+    return io.write_csv(path, cols)
+
+
+def equal_mass_png(csv_path, png_path):
+    d = io.read_csv(csv_path)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    labels = ("flow rate [kg/s]", "mean bottom pressure [Pa]", "bottom force / current bed weight [1]")
+    for q, ax in enumerate(axes):
+        for b, k in BOTTOM_CODE.items():
+            sel = (d["quantity"] == q) & (d["bottom"] == k)
+            if not sel.any():
+                continue
+            fr = np.unique(d["fraction"][sel])
+            lo = [d["value"][sel & (d["fraction"] == f)].min() for f in fr]
+            hi = [d["value"][sel & (d["fraction"] == f)].max() for f in fr]
+            mid = [d["value"][sel & (d["fraction"] == f)].mean() for f in fr]
+            off = 0.004 * (k - 1)
+            ax.errorbar(100 * (fr + off), mid, yerr=[np.subtract(mid, lo), np.subtract(hi, mid)], fmt="o-",
+                        color=f"C{k}", capsize=3, label=b)
+        ax.set_xlabel("discharged mass [% of the bed]")
+        ax.set_ylabel(labels[q])
+    axes[0].legend(fontsize=8)
+    fig.suptitle("equal discharged mass: mean and range over the seeds", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, png_path)
+
+
+READING_CODE = {"flat": 0, "hopper": 1, "w_hoppers": 2, "flat_two_slots": 3, "lambda_roof": 4}
+
+
+def readings_csv(data, path):
+    """Double-readings study: reading code (:data:`READING_CODE`), segment, mean pressure over
+    the seeds at equal mass [Pa], outlet segment (0/1)."""
+    cols = dict(reading=[], segment=[], pressure=[], at_outlet=[])
+    for r, g in data["readings"].items():
+        for k, v in enumerate(g["segment_pressure_equal_mass_Pa"]):
+            cols["reading"].append(READING_CODE[r])
+            cols["segment"].append(k)
+            cols["pressure"].append(np.nan if v is None else v)
+            cols["at_outlet"].append(float(k in g["outlet_segments"]))
+    return io.write_csv(path, cols, dict(pressure="Pa"))
+
+
+def readings_png(csv_path, png_path):
+    d = io.read_csv(csv_path)
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4))
+    codes = sorted(set(int(c) for c in d["reading"]))
+    width = 0.8 / max(len(codes), 1)
+    names = {v: k for k, v in READING_CODE.items()}
+    for i, c in enumerate(codes):
+        sel = d["reading"] == c
+        ax.bar(d["segment"][sel] + (i - 0.5 * (len(codes) - 1)) * width, d["pressure"][sel], width,
+               color=f"C{i}", label=names[c],
+               edgecolor=["k" if a else "none" for a in d["at_outlet"][sel]])
+    return finish_figure(fig, ax, png_path, xlabel="bottom segment (equal wall lengths, from the left; black edge: "
+                         "touches an outlet)", ylabel="mean normal pressure at equal mass [Pa]",
+                         title="bottom pressure per segment while 5-45 % of the bed left (mean over the seeds)",
+                         title_size=9, legend=dict(fontsize=8), layout=True)
+
+
+def _run_items(runs) -> list:
+    """(case, run arrays) of every run, the case from :func:`an.analyze_run`."""
+    return [(an.analyze_run(r), an.run_arrays(r)) for r in runs]
+
+
+def _timeline(items, fig_dir, stem) -> list:
+    labels = [f"{c.get('double_bottom_reading') or 'w_hoppers'}, seed {c['seed']}, {c['n_grains']} discs: "
+              f"{c['discharge_end']}" for c, _ in items]
+    fl, ev = arch_timeline_csv(items, os.path.join(fig_dir, f"{stem}.csv"), os.path.join(fig_dir, f"{stem}_events.csv"))
+    return [fl, ev, arch_timeline_png(fl, ev, os.path.join(fig_dir, f"{stem}.png"), labels)]
+
+
 def draw_study(name, fig_dir, runs, data) -> list:
     """The arching study's figures (``name`` "arches"): which outlet is flowing, per run
     (``arch_study.{csv,png}``), and its first arches (``arch_study_arches.{csv,png}``);
     ``data`` is the study's summary (:func:`analysis.silo_bottoms_2d.build_arches`).
     Returns the paths written."""
+    if name == "damping":
+        c = damping_csv(data, os.path.join(fig_dir, "damping_study.csv"))
+        return [c, damping_png(c, os.path.join(fig_dir, "damping_study.png"), data["seed_max_grains_per_s"])]
+    if name == "equal_mass":
+        c = equal_mass_csv(data, os.path.join(fig_dir, "equal_mass.csv"))
+        return [c, equal_mass_png(c, os.path.join(fig_dir, "equal_mass.png"))]
+    if name == "double_readings":
+        c = readings_csv(data, os.path.join(fig_dir, "double_readings.csv"))
+        out = [c, readings_png(c, os.path.join(fig_dir, "double_readings.png"))]
+        items = [(c, a) for c, a in _run_items(runs) if c["bottom"] == "double"]
+        if items:
+            out += _timeline(items, fig_dir, "double_readings_arch_timeline")
+        return out
     if name != "arches":
-        raise ValueError(f"name: silo_bottoms_2d has no study {name!r} to draw (it has 'arches')")
+        raise ValueError(f"name: silo_bottoms_2d has no study {name!r} to draw (it has arches, damping, "
+                         "equal_mass, double_readings)")
     rows = data["runs"]
     items = _items(runs, rows)
     if not items:
@@ -354,4 +578,9 @@ def draw(fig_dir, runs, cases, summary) -> list:
     c = arches_csv(items, os.path.join(fig_dir, "arches.csv"))
     if c is not None:
         out += [c, arches_png(c, os.path.join(fig_dir, "arches.png"))]
+    # every double-bottom run of the folder (all seeds and readings): outlets and arches
+    ids = {r["state_id"] for r in summary.numbers.get("arch_runs", [])}
+    all_dbl = _items(runs, [c for c in cases if c["state_id"] in ids])
+    if all_dbl:
+        out += _timeline(all_dbl, fig_dir, "arch_timeline")
     return out
