@@ -14,9 +14,11 @@ from analysis import silo_bottoms_2d as A
 from analysis.figures import silo_bottoms_2d as F
 from silolib import materials
 from silolib.constants import GRAVITY
-from silolib.geometry.box import slot_bottom_height, slot_silo_wall_segments
+from silolib.geometry.box import (lambda_roof_bottom_profile, outlet_wall_angles_deg, profile_height,
+                                  profile_wall_length, segments_at_outlets, slot_bottom_height,
+                                  slot_bottom_profile, slot_silo_from_profile, slot_silo_wall_segments)
 from silolib.params import params_for_level
-from silolib.params.silo_bottoms_2d import LEVELS, SiloBottoms2DParams
+from silolib.params.silo_bottoms_2d import LEVELS, SiloBottoms2DParams, damped_single_contact_limit_s
 from silolib.tables import read_table
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -79,6 +81,7 @@ def test_bad_input_names_the_field():
 def test_levels_and_tables():
     for level in ("smoke", "quick", "full"):
         p = params_for_level("silo_bottoms_2d", level)
+        assert A.check_mass_fractions(LEVELS[level]["run"]["mass_fractions"])
         assert p.scenario == "silo_bottoms_2d"
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"silo_bottoms_2d.{level}.table"))
         assert "description" in header and "level" in header
@@ -354,8 +357,9 @@ def test_module_implements_the_interface():
     findings = speed_error.check_findings(stored, "docs/speed_error/silo_bottoms_2d.json")
     assert len(findings) >= 3 and all(f["source"].startswith(("docs/silo_bottoms_2d.md", "benchmarks/"))
                                       for f in findings)
-    assert set(A.STUDIES) == {"arches"}
-    assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", "silo_bottoms_2d.arches.table"))
+    assert set(A.STUDIES) == {"arches", "damping", "equal_mass", "double_readings"}
+    for name in A.STUDIES:
+        assert os.path.exists(os.path.join(REPO, "yade_scripts", "tables", f"silo_bottoms_2d.{name}.table")), name
 
 
 def test_extreme_and_resolution():
@@ -410,7 +414,7 @@ def test_summarize_picks_the_production_step_and_judges_the_seed_claims():
     assert [c["bottom"] for c in s.numbers["cases"]] == ["flat", "hopper", "double"]
     assert s.numbers["cases"][0]["state_id"] == "flat"                    # the largest step is the base case
     assert s.numbers["extra_runs"] == [{k: small_step[k] for k in A.EXTRA_RUN_KEYS}]
-    assert set(s.numbers) == {"cases", "extra_runs"}
+    assert set(s.numbers) == {"cases", "extra_runs", "arch_runs"}
     paper.check_rows(s.report, "test")
     v = _verdicts(s.report)
     for key in ("flow_rate_highest", "pressure_static_highest", "pressure_static_lowest",
@@ -483,6 +487,425 @@ def test_stored_arches_study_is_found_and_reported(tmp_path):
     (row,) = study.report_rows(data)
     # the measured study: no arch at the seed's 0.04 m in 3 seeds, so no alternation there
     assert row["verdict"] == paper.NOT_REPRODUCED and "D = 40 mm (D/d = 5.33): 0/3 runs arched" in row["ours"]
+
+
+# ---- the seed's damping: over-damped contacts and their time step -----------------------------
+
+M_SMALL = 1033 * math.pi / 6 * 0.006 ** 3       # a 6 mm sphere [kg]
+
+
+def test_damping_above_critical_up_to_the_seed_literal_value():
+    # a cap above the seed's zeta gives its literal dashpots; zeta computed here from Table 2
+    p = SiloBottoms2DParams(max_damping_ratio=51)
+    d = p.contact_damping()
+    assert (d["cn_grain"], d["cn_wall"]) == (130.48, 139.62)
+    assert d["zeta_grain"] == pytest.approx(130.48 / (2 * math.sqrt(M_SMALL / 2 * 2.8322e4)), rel=1e-12)
+    assert d["zeta_wall"] == pytest.approx(139.62 / (2 * math.sqrt(M_SMALL * 5.6645e4)), rel=1e-12)
+    assert 50 < d["zeta_grain"] < 51 and 27 < d["zeta_wall"] < 28
+    d10 = SiloBottoms2DParams(max_damping_ratio=10).contact_damping()
+    assert d10["cn_grain"] == pytest.approx(10 * 2 * math.sqrt(M_SMALL / 2 * 2.8322e4), rel=1e-12)
+    # the settling keeps critical damping, the discharge gets the cap (a switch)
+    assert p.settle_damping_cap == 1.0 and p.damping_switch
+    assert not SiloBottoms2DParams().damping_switch
+    assert not SiloBottoms2DParams(max_damping_ratio=0.5).damping_switch    # settles at 0.5, as before
+
+
+def test_damped_single_contact_limit_known_values():
+    m, k = 2e-4, 3e4
+    w0 = math.sqrt(k / m)
+    assert damped_single_contact_limit_s(m, k, 0.0) == pytest.approx(2 / w0, rel=1e-12)
+    c1 = 2 * math.sqrt(m * k)                                # zeta = 1
+    assert damped_single_contact_limit_s(m, k, c1) == pytest.approx(2 / w0 * (math.sqrt(2) - 1), rel=1e-12)
+    # over-damped: -> 2 m / c (the dashpot alone: explicit Euler on m dv/dt = -c v)
+    c = 100 * c1
+    assert damped_single_contact_limit_s(m, k, c) == pytest.approx(2 * m / c, rel=1e-4)
+    with pytest.raises(ValueError, match="m_eff, kn, cn"):
+        damped_single_contact_limit_s(m, k, -1.0)
+
+
+def test_damped_critical_step_and_discharge_step():
+    p = SiloBottoms2DParams()
+    # no damping: the undamped critical step sqrt(m/kn_wall)
+    assert SiloBottoms2DParams(cn_grain_N_s_m=0.0, cn_wall_N_s_m=0.0).damped_critical_timestep_s() == \
+        pytest.approx(p.critical_timestep_s(), rel=1e-12)
+    # critical damping: (sqrt(2) - 1) of it (the two pair types agree to the seed's kn rounding)
+    assert p.damped_critical_timestep_s() == pytest.approx((math.sqrt(2) - 1) * p.critical_timestep_s(), rel=1e-4)
+    # the default quick step stays below it: unchanged physics, unchanged state_id
+    assert p.timestep() == p.discharge_timestep() < p.damped_critical_timestep_s()
+    for z in (10.0, 51.0):
+        q = SiloBottoms2DParams(max_damping_ratio=z)
+        zeta = q.contact_damping()["zeta_grain"]
+        crit = math.sqrt(M_SMALL / 2 / 2.8322e4) * (math.sqrt(1 + zeta ** 2) - zeta)
+        assert q.damped_critical_timestep_s() == pytest.approx(crit, rel=1e-9)
+        assert q.discharge_timestep() == pytest.approx(0.5 * crit, rel=1e-9)
+        assert q.timestep() == p.timestep()                    # the bed settles at the production step
+    # the literal dashpot: about 2 m_eff / c, six times below the seed's own step 5.2711e-6 s
+    q = SiloBottoms2DParams(max_damping_ratio=51)
+    assert 2 * q.damped_critical_timestep_s() == pytest.approx(2 * (M_SMALL / 2) / 130.48, rel=1e-3)
+    assert 2 * q.damped_critical_timestep_s() < A.SEED_TIMESTEP_S / 5
+
+
+def test_new_parameters_keep_the_stored_state_ids():
+    # the arching study's stored runs were made before these parameters existed: their
+    # table rows must still have the stored ids
+    with open(os.path.join(REPO, "docs", "studies", "silo_bottoms_2d_arches.json")) as f:
+        stored = {r["state_id"] for r in json.load(f)["runs"]}
+    assert set(pipeline.study_state_ids("silo_bottoms_2d", "arches")) == stored
+    # a value other than the legacy one is new physics
+    base = SiloBottoms2DParams()
+    for kw in (dict(settle_damping_ratio=0.5), dict(max_damping_ratio=10),
+               dict(bottom="double", double_shape="lambda_roof")):
+        assert SiloBottoms2DParams(**kw).state_id != base.state_id
+
+
+@pytest.mark.parametrize("bad,match", [
+    (dict(max_damping_ratio=0.0), r"^max_damping_ratio: must be > 0"),
+    (dict(max_damping_ratio=-2.0), r"^max_damping_ratio: must be > 0"),
+    (dict(settle_damping_ratio=0.0), r"^settle_damping_ratio: must be > 0"),
+    (dict(discharge_timestep_fraction=0.0), r"^discharge_timestep_fraction: must be > 0"),
+    # settling at zeta 10 with the production step: above the damped critical step
+    (dict(max_damping_ratio=10, settle_damping_ratio=10), r"^timestep_fraction: the time step 1.135e-05 s is not "
+                                                           r"below the damped critical step 2.265e-06 s"),
+    # below the undamped critical step 4.54e-5 s but above the damped one 1.88e-5 s (zeta 1)
+    (dict(timestep_s=2.0e-5), r"^timestep_s: the time step 2e-05 s is not below the damped critical step"),
+    (dict(max_damping_ratio=10, discharge_timestep_fraction=1.0), r"^discharge_timestep_fraction: 1.0 puts the step"),
+    (dict(bottom="double", double_shape="lambda_roof", roof_base_width_m=0.2),
+     r"^roof_base_width_m: a Λ roof 0.2 m wide closes an outlet"),
+    (dict(bottom="double", double_shape="lambda_roof", roof_base_width_m=0.45),
+     r"^roof_base_width_m: a Λ roof 0.45 m wide leaves the silo"),
+    (dict(bottom="double", double_shape="lambda_roof", roof_angle_deg=89.9),
+     r"^roof_angle_deg: the Λ roof's apex \(45.84 m at 89.9°\) leaves the silo"),
+    (dict(bottom="flat", double_shape="lambda_roof"), r"^double_shape: 'lambda_roof' is a reading of the double"),
+    (dict(bottom="double", double_shape="lambda_roof", hopper_angle_double_deg=30.0),
+     r"^hopper_angle_double_deg: not used by the Λ roof"),
+    (dict(bottom="double", roof_angle_deg=30.0), r"^roof_angle_deg: only used with double_shape='lambda_roof'"),
+    (dict(bottom="double", double_shape="roof"), r"^double_shape: must be one of"),
+])
+def test_bad_damping_and_roof_input_is_refused(bad, match):
+    with pytest.raises(ValueError, match=match):
+        SiloBottoms2DParams(**bad)
+
+
+@pytest.mark.parametrize("bad", [(0.0, 0.2), (0.1, 1.0), (-0.1,), (float("nan"),), ("a",), 0.3])
+def test_bad_mass_fractions_are_refused(bad):
+    with pytest.raises(ValueError, match=r"^mass_fractions: "):
+        A.check_mass_fractions(bad)
+    assert A.check_mass_fractions(()) == ()
+    assert A.check_mass_fractions([0.1, 0.4]) == (0.1, 0.4)
+
+
+# ---- the Λ roof and bottoms of any profile ------------------------------------------------------
+
+def test_lambda_roof_profile():
+    lines, gaps, h = lambda_roof_bottom_profile(0.4, 0.04)
+    assert gaps == [pytest.approx((0.08, 0.12)), pytest.approx((0.28, 0.32))]
+    assert h == pytest.approx(0.08)                            # 45 deg over half the 0.16 m floor
+    # the roof stands on the whole floor between the outlets: outlet edge, apex, outlet edge
+    assert [tuple(np.round(q, 12)) for q in lines[1]] == [(0.12, 0.0), (0.2, 0.08), (0.28, 0.0)]
+    assert all(z == 0 for line in (lines[0], lines[2]) for _, z in line)
+    # a narrower, steeper roof leaves floor beside its feet
+    lines, _, h = lambda_roof_bottom_profile(0.4, 0.04, roof_base_width=0.1, roof_angle_deg=60.0)
+    assert h == pytest.approx(0.05 * math.tan(math.radians(60)))
+    assert [tuple(np.round(q, 12)) for q in lines[1]] == [(0.12, 0.0), (0.15, 0.0), (0.2, round(h, 12)),
+                                                           (0.25, 0.0), (0.28, 0.0)]
+    assert profile_height(np.array([0.05, 0.1, 0.175, 0.2, 0.3, 0.39]), lines) == pytest.approx(
+        [0.0, 0.0, 0.025 * math.tan(math.radians(60)), h, 0.0, 0.0])
+    for kw, match in ((dict(roof_base_width=0.2), "closes an outlet"), (dict(roof_base_width=0.5), "leaves the silo"),
+                      (dict(roof_angle_deg=90.0), "roof_angle_deg"), (dict(roof_base_width=-0.1), "roof_base_width")):
+        with pytest.raises(ValueError, match=match):
+            lambda_roof_bottom_profile(0.4, 0.04, **kw)
+
+
+def _triangle_set(mesh, group):
+    return sorted(tuple(np.round(t.ravel(), 12)) for t in mesh.triangles()[mesh.groups[group]])
+
+
+@pytest.mark.parametrize("bottom", ["flat", "hopper", "double"])
+def test_profile_silo_reproduces_the_hopper_silo(bottom):
+    p = SiloBottoms2DParams(bottom=bottom)
+    ref, L_ref = slot_silo_wall_segments(0.4, 0.02, 1.3, p.outlet_width_m, p.hopper_angle_deg, p.n_outlets, 10)
+    lines, gaps, _ = slot_bottom_profile(0.4, p.outlet_width_m, p.hopper_angle_deg, p.n_outlets)
+    new, L = slot_silo_from_profile(0.4, 0.02, 1.3, lines, gaps, 10)
+    assert np.allclose(L, L_ref)
+    for g in ["wall_left", "wall_right", "outlet_lid", "bottom"] + [f"bottom_segment_{k}" for k in range(10)]:
+        assert _triangle_set(new, g) == _triangle_set(ref, g), g
+    # the outlet segments from the profile: the analysis's rule for symmetric bottoms
+    assert segments_at_outlets(lines, 10) == A.outlet_segments(10, p.n_outlets)
+
+
+def test_lambda_roof_mesh():
+    p = SiloBottoms2DParams(bottom="double", double_shape="lambda_roof")
+    lines, gaps, h = p.bottom_profile()
+    mesh, L = slot_silo_from_profile(0.4, 0.02, 1.3, lines, gaps, 10)
+    wall = 0.08 + 2 * math.hypot(0.08, 0.08) + 0.08
+    assert profile_wall_length(lines) == pytest.approx(wall)
+    assert np.allclose(L, wall / 10)
+    assert sum(mesh.area(f"bottom_segment_{k}") for k in range(10)) == pytest.approx(wall * 0.02, rel=1e-12)
+    for k in range(10):
+        assert mesh.area(f"bottom_segment_{k}") == pytest.approx(L[k] * 0.02, rel=1e-9)
+    # every bottom face lies on the profile, away from the outlets, its normal into the silo
+    tri = mesh.triangles()[mesh.groups["bottom"]]
+    cen = tri.mean(axis=1)
+    nrm = mesh.normals()[mesh.groups["bottom"]]
+    assert np.allclose(cen[:, 2], profile_height(cen[:, 0], lines), atol=1e-12)
+    for xl, xr in gaps:
+        assert not np.any((tri[..., 0] > xl + 1e-12) & (tri[..., 0] < xr - 1e-12))
+    probe = cen + 1e-3 * nrm
+    assert np.all(probe[:, 2] > profile_height(probe[:, 0], lines))
+    # the roof's faces lean away from the apex
+    roof = cen[:, 2] > 1e-9
+    assert np.all(np.sign(nrm[roof, 0]) == np.sign(cen[roof, 0] - 0.2)) and roof.sum() > 0
+    assert np.allclose(np.abs(nrm[roof, 0]), math.sin(math.radians(45)))
+    # side walls down to the floor, lids over the two outlets
+    assert mesh.triangles()[mesh.groups["wall_left"]][..., 2].min() == 0.0
+    for j, (xl, xr) in enumerate(gaps):
+        lid = mesh.triangles()[mesh.groups[f"outlet_lid_{j}"]]
+        assert lid[..., 0].min() == pytest.approx(xl) and lid[..., 0].max() == pytest.approx(xr)
+    # outlet segments: those with a vertex at an outlet edge
+    edges = [e for g in gaps for e in g]
+    touching = sorted(k for k in range(10) if any(
+        np.isclose(mesh.triangles()[mesh.groups[f"bottom_segment_{k}"]][..., 0], e).any() for e in edges))
+    assert segments_at_outlets(lines, 10) == touching == [2, 7]
+    # walls beside each outlet: floor outside, roof inside
+    assert outlet_wall_angles_deg(lines) == [pytest.approx((0.0, 45.0)), pytest.approx((45.0, 0.0))]
+    assert outlet_wall_angles_deg(slot_bottom_profile(0.4, 0.04, 45.0, 2)[0]) == [pytest.approx((45.0, 45.0))] * 2
+    # the bed's room: the silo minus the roof's triangle
+    assert p.silo_area_m2() == pytest.approx(0.4 * 1.3 - 0.5 * 0.16 * 0.08)
+    assert p.double_bottom_reading == "lambda_roof" and p.roof_height_m == pytest.approx(h)
+    assert SiloBottoms2DParams(bottom="double", hopper_angle_double_deg=0).double_bottom_reading == "flat_two_slots"
+    assert SiloBottoms2DParams(bottom="double").double_bottom_reading == "w_hoppers"
+    assert SiloBottoms2DParams().double_bottom_reading is None
+
+
+# ---- analysis: equal mass, arch breaking, orderings with spread ------------------------------------
+
+def test_arch_events_say_how_they_broke():
+    times, outlet = _alternating_exits()
+    st = np.arange(0.0, 12.01, 0.1)
+    ev = A.arch_events(times, outlet, 0.0, 12.0, 1.0, st, np.full((len(st), 2), 20.0))
+    got = [(e["outlet"], round(e["t_s"], 2), e["broke_by"]) for e in ev]
+    # outlet 0 stops 1.95-5.05 while outlet 1 is stopped too (3.95-8.05): nothing flowed in
+    # the second before it resumed; outlet 1 resumes at 8.05 with outlet 0 flowing since 5.05;
+    # both stop at 9.95 to the end of the run (12 s)
+    assert got == [(0, 1.95, "unforced"), (1, 3.95, "other_outlet_flow"), (0, 9.95, "standing"),
+                   (1, 9.95, "standing")]
+
+
+def test_flow_rate_at_mass_fractions_known_rates():
+    # 0.3 kg/s for the first half of a 3 kg bed, then 0.1 kg/s (an arch slowed it)
+    t = np.r_[np.linspace(0, 5, 501), 5 + np.linspace(0, 15, 1501)[1:]]
+    m = np.where(t <= 5, 0.3 * t, 1.5 + 0.1 * (t - 5))
+    r = A.flow_rate_at_mass_fractions(t, m, 3.0, (0.1, 0.3, 0.7, 0.9))
+    assert r["0.1"] == pytest.approx(0.3, rel=1e-9) and r["0.3"] == pytest.approx(0.3, rel=1e-9)
+    assert r["0.7"] == pytest.approx(0.1, rel=1e-9)
+    assert r["0.9"] == pytest.approx(0.1, rel=1e-9)
+    # not reached: 40 % of a bed whose run stopped at 35 %
+    r = A.flow_rate_at_mass_fractions(t, m, 3.0 / 0.35, (0.4,))
+    assert r == {"0.4": None}
+    assert A.time_at_discharged_fraction(t, m, 3.0, 0.2) == pytest.approx(2.0, abs=0.011)
+    assert math.isnan(A.time_at_discharged_fraction(t, m, 3.0, 1.5))
+
+
+def test_mean_and_normalised_force_at_mass_fractions():
+    tt = np.linspace(0, 10, 10001)
+    mm = 0.1 * tt                                    # a 1 kg bed emptying in 10 s
+    ts = np.linspace(0, 10, 501)
+    mean = A.mean_at_mass_fractions(ts, ts, tt, mm, 1.0, (0.2, 0.5))
+    assert mean["0.2"] == pytest.approx(2.0, abs=0.02) and mean["0.5"] == pytest.approx(5.0, abs=0.02)
+    # a bottom carrying the whole remaining bed: ratio 1; half of it: 0.5
+    left = A.bed_mass_left(ts, tt, mm, 1.0)
+    assert left == pytest.approx(1.0 - 0.1 * ts, abs=2e-4)
+    force = left * GRAVITY
+    ratio = A.normalised_bottom_force(ts[:-1], force[:-1], tt, mm, 1.0)
+    assert ratio == pytest.approx(1.0, rel=1e-9)
+    assert A.normalised_bottom_force(ts[:-1], 0.5 * force[:-1], tt, mm, 1.0) == pytest.approx(0.5, rel=1e-9)
+    assert A.mean_at_mass_fractions(ts, ts, tt, mm, 3.0, (0.4,)) == {"0.4": None}     # 1/3 of the bed only
+
+
+def test_order_verdict_with_seed_spread():
+    s = {"flat": [1.0, 1.1, 1.05], "hopper": [0.8, 0.9, 0.85], "double": [0.5, 0.6, 0.55]}
+    assert A.order_verdict(s, "flat", "highest") == "holds"
+    assert A.order_verdict(s, "double", "lowest") == "holds"
+    assert A.order_verdict(s, "hopper", "highest") == "contradicted"
+    s["hopper"] = [0.8, 1.02, 0.9]               # overlaps the flat's range: inside the spread
+    assert A.order_verdict(s, "flat", "highest") == "equal"
+    # single runs: the resolution decides (4 % apart at a 5 % resolution: equal)
+    one = {"flat": [1.04], "hopper": [1.0], "double": [0.6]}
+    assert A.order_verdict(one, "flat", "highest", 0.05) == "equal"
+    assert A.order_verdict(one, "flat", "highest", 0.03) == "holds"
+    assert A.order_verdict({"flat": [None], "hopper": [1.0]}, "flat", "highest") == "no data"
+    assert A.combine_verdicts(["holds", "equal"]) == "equal"
+    assert A.combine_verdicts(["holds", "no data", "holds"]) == "holds"
+    assert A.combine_verdicts(["holds", "contradicted"]) == "contradicted"
+    with pytest.raises(ValueError, match="which"):
+        A.order_verdict(s, "flat", "largest")
+
+
+def test_poisson_upper_rate_known_limits():
+    # the classical 95 % upper limits of a Poisson mean: 2.996 (0 events), 4.744 (1), 6.296 (2)
+    assert A.poisson_upper_rate(0, 1000) == pytest.approx(-math.log(0.05) / 1000, rel=1e-9)
+    assert A.poisson_upper_rate(1, 1.0) == pytest.approx(4.7439, rel=1e-4)
+    assert A.poisson_upper_rate(2, 1.0) == pytest.approx(6.2958, rel=1e-4)
+    with pytest.raises(ValueError, match="n: need > 0"):
+        A.poisson_upper_rate(0, 0)
+
+
+def test_arch_rate_summary_resolves_with_enough_passages():
+    def dbl(passages, events=()):
+        return dict(bottom="double", outlet_width_m=0.04, passages_per_outlet=[passages // 2, passages // 2],
+                    n_arch_events=len(events), arch_events=list(events))
+    few = A.arch_rate_summary([dbl(2000)])
+    assert not few["resolved"] and few["arches"] == 0
+    # no arch in 12 000 passages: the 95 % bound 2.5e-4 excludes the seed's >= 3e-4
+    many = A.arch_rate_summary([dbl(6000), dbl(6000)])
+    assert many["resolved"] and not many["consistent"] and many["rate_upper"] < A.SEED_MIN_ARCH_RATE
+    ev = [dict(t_s=1.0, outlet=1, duration_s=2.0, broke_by="unforced")]
+    one = A.arch_rate_summary([dbl(4000, ev)])
+    assert one["resolved"] and one["consistent"] and one["broke_by"] == ["unforced"]
+    assert A.arch_rate_summary([dict(dbl(4000), outlet_width_m=0.03)])["n_runs"] == 0
+
+
+def test_beverloo_prefactor_known_value():
+    d, n = 0.007, 2.0e4
+    q = 0.8 * n * math.sqrt(GRAVITY) * (0.08 - 1.5 * d) ** 1.5
+    assert A.beverloo_2d_prefactor(q, 0.08, d, n) == pytest.approx(0.8, rel=1e-12)
+    d_mean, n_area = A.bed_number_density(dict(n_small=3500, n_large=4000, diameter_small_m=0.006,
+                                               diameter_large_m=0.0075))
+    assert d_mean == pytest.approx((3500 * 0.006 + 4000 * 0.0075) / 7500)
+    assert n_area == pytest.approx(0.8 / (math.pi / 4 * (3500 * 0.006 ** 2 + 4000 * 0.0075 ** 2) / 7500))
+    with pytest.raises(ValueError, match="outlet_width_m"):
+        A.beverloo_2d_prefactor(100.0, 0.01, 0.007, n)
+
+
+def test_outlets_alternate_needs_a_run_that_can_show_it():
+    base = dict(passages_per_outlet=[100, 100], discharge_time_s=1.0, discharge_end="duration", n_arch_events=0,
+                arch_alternations=0)
+    assert A.outlets_alternate(base) is None                                 # 1 s, no arch: untested
+    assert A.outlets_alternate(dict(base, discharge_end="empty")) is False
+    assert A.outlets_alternate(dict(base, n_arch_events=2, arch_alternations=1)) is True
+    assert A.outlets_alternate(dict(base, passages_per_outlet=[200], discharge_end="empty")) is None
+
+
+def _full_case(bottom, **kw):
+    """A synthetic case with the keys of the new rows too."""
+    c = _case(bottom, mass_fractions=[0.1, 0.2], n_grains=2500, seed=1, outlet_width_m=0.08,
+              mean_flow_rate_grains_per_s=1300.0, n_small=1167, n_large=1333, diameter_small_m=0.006,
+              diameter_large_m=0.0075, passages_per_outlet=[1000], zeta=1.0, zeta_cap=1.0,
+              discharge_timestep_s=1.1e-5, settle_timestep_s=1.1e-5, cpu_time_s=100.0)
+    c.update(kw)
+    return c
+
+
+def test_equal_mass_time_scale_and_arch_rate_rows():
+    cases = [_full_case("flat", flow_rate_at_mass_fraction={"0.1": 0.30, "0.2": 0.29},
+                        bottom_pressure_at_mass_fraction={"0.1": 1400.0, "0.2": 1300.0},
+                        normalised_bottom_pressure={"0.1": 1.0, "0.2": 1.0}),
+             _full_case("hopper", flow_rate_at_mass_fraction={"0.1": 0.25, "0.2": 0.30},
+                        bottom_pressure_at_mass_fraction={"0.1": 1200.0, "0.2": 1100.0},
+                        normalised_bottom_pressure={"0.1": 0.8, "0.2": 0.8}),
+             _full_case("double", outlet_width_m=0.04, flow_rate_at_mass_fraction={"0.1": 0.15, "0.2": None},
+                        bottom_pressure_at_mass_fraction={"0.1": 1000.0, "0.2": 900.0},
+                        normalised_bottom_pressure={"0.1": 0.79, "0.2": 0.6}, passages_per_outlet=[400, 400])]
+    s = A.summarize(cases)
+    paper.check_rows(s.report, "test")
+    v = {r["headline"]: r for r in s.report}
+    # 20 %: the hopper 3 % above the flat, inside 5 %: equal, and the double never reached it
+    assert v["flat_fastest_equal_mass"]["verdict"] == paper.NOT_REPRODUCED
+    assert "20 %" in v["flat_fastest_equal_mass"]["note"] and "equal" in v["flat_fastest_equal_mass"]["note"]
+    assert v["pressure_flat_highest_equal_mass"]["verdict"] == paper.REPRODUCED
+    assert v["pressure_double_lowest_equal_mass"]["verdict"] == paper.REPRODUCED
+    # 10 %: 0.79 against 0.8, inside 7 %: equal
+    assert v["normalised_pressure_double_lowest"]["verdict"] == paper.NOT_REPRODUCED
+    assert v["flow_time_scale"]["verdict"] == paper.NOT_REPRODUCED and "C = " in v["flow_time_scale"]["note"]
+    # 800 passages without an arch cannot exclude the seed's rate
+    assert v["arch_rate"]["verdict"] == paper.NOT_RESOLVED
+    assert s.numbers["arch_runs"][0]["passages_per_outlet"] == [400, 400]
+    assert "damping_study" not in s.numbers
+    s = A.summarize(cases + [_full_case("flat", state_id="z10", zeta=10.0, zeta_cap=10.0)])
+    assert [r["zeta"] for r in s.numbers["damping_study"]] == [1.0, 1.0, 1.0, 10.0]
+
+
+def test_base_case_is_the_level_run():
+    level_id = params_for_level("silo_bottoms_2d", "quick", {"bottom": "flat"}).state_id
+    study = _full_case("flat", state_id="a_study_run", timestep_s=2e-5, level="quick")
+    own = _full_case("flat", state_id=level_id, level="quick")
+    assert A.base_cases([study, own])["flat"] is own
+    assert A.base_cases([study])["flat"] is study
+
+
+def test_damping_study_from_cases():
+    rows = []
+    for z, rate in ((1.0, 1.0), (10.0, 0.98), (50.7, 0.97)):
+        for b, f in (("flat", 0.17), ("hopper", 0.25), ("double", 0.12)):
+            rows.append(_full_case(b, state_id=f"{b}{z}", zeta=z, zeta_cap=round(z), mean_flow_rate_kg_per_s=f * rate,
+                                   mean_flow_rate_grains_per_s=1000 * f * rate, n_arch_events=int(b == "double" and z > 40),
+                                   discharge_timestep_s=1e-5 / z))
+    d = A.damping_study_from_cases(rows)
+    assert [r["zeta"] for r in d["damping_study"]][::3] == [1.0, 10.0, 50.7]
+    assert set(d["damping_study"][0]) >= {"zeta", "bottom", "timestep_s", "grains_per_s",
+                                          "mean_flow_rate_kg_per_s", "arched"}
+    top = d["by_zeta"][-1]
+    assert top["fastest"] == "hopper" and top["flat_fastest"] == "contradicted"
+    assert top["slowdown_vs_lowest_zeta"]["flat"] == pytest.approx(1 / 0.97)
+    assert top["arched"]["double"] and not d["by_zeta"][0]["arched"]["double"]
+    assert not d["seed_time_scale_reached"] and not d["adopt_literal_damping"]     # 165 grains/s > 100
+    rows_ = A.damping_report_rows(dict(d, source="test"))
+    assert [r["verdict"] for r in rows_] == [paper.NOT_REPRODUCED, paper.NOT_REPRODUCED]
+    assert "inconsistent with Beverloo" in rows_[0]["note"]
+    slow = [dict(r, mean_flow_rate_grains_per_s=50.0) if r["zeta"] > 40 and r["bottom"] == "flat" else r for r in rows]
+    assert A.damping_study_from_cases(slow)["adopt_literal_damping"]
+    assert A.damping_section(d)[0].startswith("| ζ |")
+
+
+def test_equal_mass_study_from_cases():
+    cases = []
+    for seed, jitter in ((1, 0.0), (2, 0.01), (3, -0.01)):
+        for b, rate, p in (("flat", 0.30, 1400.0), ("hopper", 0.31, 1200.0), ("double", 0.15, 1000.0)):
+            cases.append(_full_case(b, seed=seed, state_id=f"{b}{seed}",
+                                    flow_rate_at_mass_fraction={"0.1": rate + jitter, "0.2": rate + jitter},
+                                    bottom_pressure_at_mass_fraction={"0.1": p * (1 + jitter), "0.2": p},
+                                    normalised_bottom_pressure={"0.1": p / 1400, "0.2": p / 1400}))
+    d = A.equal_mass_from_cases(cases)
+    assert d["seeds"] == {"flat": [1, 2, 3], "hopper": [1, 2, 3], "double": [1, 2, 3]}
+    # flat 0.29-0.31 and hopper 0.30-0.32 overlap: equal; pressures far apart: ordered
+    assert d["verdicts"]["flat_fastest_equal_mass"]["overall"] == "equal"
+    assert d["verdicts"]["pressure_flat_highest_equal_mass"]["overall"] == "holds"
+    assert d["verdicts"]["pressure_double_lowest_equal_mass"]["overall"] == "holds"
+    rows = A.equal_mass_report_rows(dict(d, source="test"))
+    assert [r["verdict"] for r in rows] == [paper.NOT_REPRODUCED, paper.REPRODUCED, paper.REPRODUCED,
+                                            paper.REPRODUCED]
+    assert "flat 0.29-0.31" in rows[0]["ours"]
+
+
+def test_double_readings_study_names_the_most_consistent_reading():
+    def c(bottom, reading, seed, rate, p, arches=0, segs=None):
+        return _full_case(bottom, state_id=f"{reading}{seed}", seed=seed, double_bottom_reading=reading,
+                          mean_flow_rate_kg_per_s=rate, n_arch_events=arches,
+                          arch_events=[dict(t_s=1.0, outlet=0, duration_s=1.0, broke_by="unforced")] * arches,
+                          segment_pressure_equal_mass_Pa=segs or [p] * 10, normalised_bottom_pressure={"0.1": 0.9},
+                          outlet_segments=[2, 7] if bottom == "double" else [4, 5], passages_per_outlet=[500, 500])
+    cases = []
+    for s in (1, 2, 3):
+        cases += [c("flat", None, s, 0.30 + 0.01 * s, 1400.0 + s), c("hopper", None, s, 0.32, 1150.0 + s),
+                  c("double", "w_hoppers", s, 0.16, 1160.0 + 20 * s),           # overlaps the hopper: equal
+                  c("double", "flat_two_slots", s, 0.18, 1300.0, arches=1),
+                  c("double", "lambda_roof", s, 0.17, 900.0 + s, arches=int(s == 2),
+                    segs=[600.0, 700, 1500, 700, 800, 800, 700, 1500, 700, 600])]
+    d = A.double_readings_from_cases(cases)
+    crit = d["criteria"]
+    assert crit["lambda_roof"] == dict(angle_45=True, lowest_pressure=True, arches=True, slower_than_flat=True,
+                                       outlet_segments_high=True)
+    assert crit["w_hoppers"]["lowest_pressure"] is False and crit["w_hoppers"]["arches"] is False
+    assert crit["flat_two_slots"]["angle_45"] is False and crit["flat_two_slots"]["arches"] is True
+    assert d["most_consistent_reading"] == "lambda_roof" and d["score"]["lambda_roof"] == 5
+    (row,) = A.readings_report_rows(dict(d, source="test"))
+    assert row["verdict"] == paper.REPRODUCED and row["ours"].startswith("lambda_roof (")
+    assert d["readings"]["lambda_roof"]["passages"] == 3000
+    # a tie names the tied readings and decides nothing
+    tie = [x for x in cases if x.get("double_bottom_reading") != "lambda_roof"]
+    d = A.double_readings_from_cases(tie)
+    assert d["most_consistent_reading"] is None and d["tied_readings"] == ["w_hoppers", "flat_two_slots"]
+    assert A.readings_section(d)[0].startswith("| reading |")
 
 
 # ---- real smoke runs ------------------------------------------------------------------------------
