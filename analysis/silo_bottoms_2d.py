@@ -1350,8 +1350,8 @@ def damping_report_rows(study: dict) -> list:
                                     if slow is not None else "")
                                  + f"{'/'.join(map(str, n))} discs; {study.get('source', '?')})")
                       if flat is not None else "no flat run",
-                      note=("the literal damping gives the seed's time scale: adopt it" if study["seed_time_scale_reached"]
-                            else "the literal damping does not slow the flow to the seed's time scale: the seed's "
+                      note=("the literal damping gives the seed's time scale: adopt it"
+                            if study["seed_time_scale_reached"] else "the literal damping does not slow the flow to the seed's time scale: the seed's "
                                  "times are inconsistent with Beverloo's law for its own outlets (a reading of its "
                                  "units or of its figures), not explained by its dashpot"))]
     if "flat_fastest" in top:
@@ -1581,8 +1581,8 @@ def readings_section(study: dict) -> list:
         def rng(v, d=4):
             v = [x for x in v if x is not None]
             return "-" if not v else (f"{min(v):.{d}g}-{max(v):.{d}g}" if len(v) > 1 else f"{v[0]:.{d}g}")
-        lines.append(f"| {r} | {g['n_runs']} | {rng(g['mean_flow_rate_kg_per_s'])} | {rng(g['pressure_equal_mass_Pa'])} "
-                     f"| {rng(g['normalised_equal_mass'], 3)} | {rng(g['outlet_segment_ratio'], 3)} | "
+        lines.append(f"| {r} | {g['n_runs']} | {rng(g['mean_flow_rate_kg_per_s'])} | "
+                     f"{rng(g['pressure_equal_mass_Pa'])} | {rng(g['normalised_equal_mass'], 3)} | {rng(g['outlet_segment_ratio'], 3)} | "
                      f"{g['n_arch_events']} ({g['passages']}) | "
                      f"{', '.join(k for k, v in crit.items() if v) if crit else '(reference bottom)'} |")
     return lines

@@ -92,6 +92,25 @@ def test_levels_and_tables():
                                                           if k not in ("description", "level")})
         assert LEVELS[level]["run"]["record_period_s"] <= 0.1   # >= 10 Hz
     assert params_for_level("silo_bottoms_2d", "full").n_grains == 7500
+    # the reference level: the seed's bed, two seeds of the double, every row valid
+    header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", "silo_bottoms_2d.reference.table"))
+    assert "description" in header and all(r["level"] == "reference" for r in rows)
+    ps = [params_for_level("silo_bottoms_2d", "reference", {k: v for k, v in r.items()
+                                                            if k not in ("description", "level")}) for r in rows]
+    assert all(p.n_grains == 7500 and not p.damping_switch for p in ps)
+    assert sorted((p.bottom, p.seed) for p in ps) == [("double", 1), ("double", 2), ("flat", 1), ("hopper", 1)]
+    assert LEVELS["reference"]["run"]["discharge_time_s"] >= 4.7     # past the seed's first arch
+    # the study tables: every row valid at its level, no two rows alike
+    for study in ("damping", "equal_mass", "double_readings"):
+        ids = pipeline.study_state_ids("silo_bottoms_2d", study)
+        assert len(ids) == len(set(ids)), study
+    # the double-readings study shares the equal-mass study's runs (the same folder reuses them)
+    assert set(pipeline.study_state_ids("silo_bottoms_2d", "equal_mass")) <= \
+        set(pipeline.study_state_ids("silo_bottoms_2d", "double_readings"))
+    _, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", "silo_bottoms_2d.damping.table"))
+    caps = sorted({float(r["max_damping_ratio"]) for r in rows})
+    assert caps == [1.0, 10.0, 51.0] and all(r["level"] == "quick" for r in rows)
+    assert LEVELS["quick"]["run"]["discharge_time_s"] >= 0.3
 
 
 # ---- geometry ---------------------------------------------------------------------------
@@ -838,8 +857,8 @@ def test_damping_study_from_cases():
     for z, rate in ((1.0, 1.0), (10.0, 0.98), (50.7, 0.97)):
         for b, f in (("flat", 0.17), ("hopper", 0.25), ("double", 0.12)):
             rows.append(_full_case(b, state_id=f"{b}{z}", zeta=z, zeta_cap=round(z), mean_flow_rate_kg_per_s=f * rate,
-                                   mean_flow_rate_grains_per_s=1000 * f * rate, n_arch_events=int(b == "double" and z > 40),
-                                   discharge_timestep_s=1e-5 / z))
+                                   mean_flow_rate_grains_per_s=1000 * f * rate,
+                                   n_arch_events=int(b == "double" and z > 40), discharge_timestep_s=1e-5 / z))
     d = A.damping_study_from_cases(rows)
     assert [r["zeta"] for r in d["damping_study"]][::3] == [1.0, 10.0, 50.7]
     assert set(d["damping_study"][0]) >= {"zeta", "bottom", "timestep_s", "grains_per_s",
@@ -1008,3 +1027,133 @@ def test_smoke_narrow_outlets_arch(tmp_path):
     # a study without a double-bottom run is refused
     with pytest.raises(ValueError, match="runs: no double-bottom run"):
         A.build_arches([])
+
+
+# ---- YADE: the damped critical step, the damping switch, the Λ roof, bad input ------------------
+
+STABILITY_SCRIPT = r'''
+import json, math, sys
+import yade
+from yade import utils
+from yade.wrapper import *
+O = yade.wrapper.Omega()
+out = []
+for m, k, c, frac in json.loads(sys.argv[1]):
+    O.reset()
+    r = (3 * m / (4 * math.pi * 1033.0)) ** (1 / 3)
+    mat = ViscElMat(kn=2 * k, ks=2 * k, cn=2 * c, cs=0.0, density=1033.0)   # contact: k, c in series
+    O.materials.append(mat)
+    a = O.bodies.append(utils.sphere((0, 0, 0), r, material=mat, fixed=True))
+    b = O.bodies.append(utils.sphere((0, 0, 2 * r - 1.01 * m * 9.81 / k), r, material=mat))   # 1 % too deep
+    O.bodies[b].state.blockedDOFs = "xyXYZ"
+    O.engines = [ForceResetter(), InsertionSortCollider([Bo1_Sphere_Aabb()], verletDist=0.001),
+                 InteractionLoop([Ig2_Sphere_Sphere_ScGeom()], [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
+                                 [Law2_ScGeom_ViscElPhys_Basic()]),
+                 NewtonIntegrator(gravity=(0, 0, -9.81), damping=0.0)]
+    O.dt = frac
+    vmax = 0.0
+    for i in range(100):
+        O.run(200, True)
+        vmax = max(vmax, abs(O.bodies[b].state.vel[2]))
+    out.append(vmax)
+print("RESULT " + json.dumps(out))
+'''
+
+
+def test_damped_critical_step_matches_yades_integrator(tmp_path):
+    """A grain resting on a fixed grain, pressed 1 % too deep: at 0.97 of the single-contact
+    limit (2/ω0)(sqrt(1+ζ²) − ζ) YADE's leapfrog lets it settle, at 1.03 the perturbation
+    grows (bounded by the law's no-tension cut-off) — for the critical, a 10x and the seed's
+    literal dashpot of the grain–wall pair."""
+    cases = []
+    for cap in (1.0, 10.0, 51.0):
+        p = SiloBottoms2DParams(max_damping_ratio=cap)
+        c = p.contact_damping()["cn_wall_used"]
+        k = p.wall_contact_stiffness()[0]
+        limit = damped_single_contact_limit_s(M_SMALL, k, c)
+        assert limit == pytest.approx(2 * p.damped_critical_timestep_s(), rel=1e-4) or cap == 51.0
+        cases += [(M_SMALL, k, c, 0.97 * limit), (M_SMALL, k, c, 1.03 * limit)]
+    script = tmp_path / "stability.py"
+    script.write_text(STABILITY_SCRIPT)
+    res = subprocess.run([os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x", str(script),
+                          json.dumps(cases)], capture_output=True, text=True, timeout=170, cwd=str(tmp_path))
+    assert res.returncode == 0, res.stderr[-2000:]
+    vmax = json.loads(res.stdout.split("RESULT ")[1].splitlines()[0])
+    for below, above in zip(vmax[0::2], vmax[1::2]):
+        assert below < 1e-6            # m/s: settled (the 1 % push is ~1e-5 m/s at most)
+        assert above > 20 * below      # growing
+
+
+def _scene(tmp_path, *sets, level="smoke"):
+    cmd = [os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
+           os.path.join(REPO, "yade_scripts", "silo_bottoms_2d.py"), "--level", level,
+           "--out", str(tmp_path)] + sum((["--set", s] for s in sets), [])
+    return subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=170)
+
+
+@pytest.mark.parametrize("sets,name", [
+    (("max_damping_ratio=0",), "max_damping_ratio"),
+    (("max_damping_ratio=10", "settle_damping_ratio=10"), "timestep_fraction"),
+    (("bottom=double", "double_shape=lambda_roof", "roof_base_width_m=0.2"), "roof_base_width_m"),
+])
+def test_scene_refuses_bad_damping_and_roof(tmp_path, sets, name):
+    res = _scene(tmp_path / "out", *sets)
+    assert res.returncode == 2
+    errors = [line for line in res.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and errors[0].startswith(f"error: {name}: "), res.stderr[-1500:]
+    written = [f for _, _, files in os.walk(tmp_path) for f in files]
+    assert written == []
+
+
+def test_smoke_damping_switch(tmp_path):
+    """Settled at critical damping, raised to zeta = 3 at the end of settling: every contact of
+    the discharge carries the series value of the new materials (those made before the switch
+    set by hand, those made after by YADE's Ip2), the step is half the damped critical step,
+    and the bed still carries its weight before the opening."""
+    rec = _smoke(tmp_path, "bottom=flat", "max_damping_ratio=3")
+    p = params_for_level("silo_bottoms_2d", "smoke", {"bottom": "flat", "max_damping_ratio": 3})
+    a = rec.attrs
+    assert a["settle_timestep_s"] == pytest.approx(p.timestep()) and a["settle_damping_ratio_grain"] == 1.0
+    assert a["timestep_s"] == a["discharge_timestep_s"] == pytest.approx(0.5 * p.damped_critical_timestep_s())
+    assert a["damping_switched_contacts"] > 100
+    zeta = p.contact_damping()["zeta_grain"]
+    assert zeta == pytest.approx(3.0) and a["damping_ratio_grain"] == pytest.approx(3.0)
+    c_gg = 3.0 * 2 * math.sqrt(M_SMALL / 2 * p.kn_grain_N_m)
+    lo, hi = a["contact_cn_grain_range_N_s_per_m"]
+    assert lo == hi == pytest.approx(c_gg, rel=1e-12)
+    lo, hi = a["contact_cn_wall_range_N_s_per_m"]
+    assert lo == hi == pytest.approx(2 * c_gg, rel=1e-5)       # rigid wall in series: 2 x grain-grain
+    assert [ph["name"] for ph in a["phases"]] == ["settle", "relax", "discharge"]
+    t = rec.time
+    seg = rec.series("bottom_segment_normal_force")
+    t_open = a["outlet_open_time_s"]
+    static = seg[(t > t_open - 0.05) & (t <= t_open)].mean(axis=0).sum()
+    assert 0.2 * a["bed_mass_kg"] * GRAVITY < static < 1.5 * a["bed_mass_kg"] * GRAVITY
+    c = A.analyze_run(rec)
+    assert c["zeta"] == pytest.approx(3.0) and c["discharged_mass_kg"] > 0
+    assert c["discharge_timestep_s"] < c["settle_timestep_s"]
+
+
+def test_smoke_lambda_roof(tmp_path):
+    """The Λ-roof double bottom: grains leave through both outlets, the outlet segments and
+    the walls beside each outlet come from its mesh, the bed rests on the floor and the roof."""
+    rec = _smoke(tmp_path, "bottom=double", "double_shape=lambda_roof")
+    a, f = rec.attrs, rec.fields
+    assert a["double_bottom_reading"] == "lambda_roof"
+    assert list(f["outlet_segments"].data) == [2, 7]
+    assert np.allclose(a["outlet_wall_angles_deg"], [[0.0, 45.0], [45.0, 0.0]])
+    prof = f["bottom_profile_xz"].data
+    assert np.nanmax(prof[:, 1]) == pytest.approx(0.08)
+    c = A.analyze_run(rec)
+    assert c["double_bottom_reading"] == "lambda_roof"
+    assert all(n > 0 for n in c["passages_per_outlet"])
+    assert c["bottom_pressure_at_mass_fraction"]["0.1"] > 0
+    # at rest the floor and the roof carry part of the weight (the lids the rest)
+    t = rec.time
+    seg = rec.series("bottom_segment_normal_force")
+    static = seg[(t > a["outlet_open_time_s"] - 0.05) & (t <= a["outlet_open_time_s"])].mean(axis=0).sum()
+    assert 0.2 * a["bed_mass_kg"] * GRAVITY < static < 1.5 * a["bed_mass_kg"] * GRAVITY
+    # every grain of the bed rests above the profile at the opening (overlaps are < 1 mm)
+    lines = SiloBottoms2DParams(bottom="double", double_shape="lambda_roof").bottom_profile()[0]
+    x, z = f["initial_positions_xz"].data.T
+    assert np.all(z - f["initial_radii"].data > profile_height(x, lines) - 1e-3)

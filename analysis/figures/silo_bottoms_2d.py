@@ -258,7 +258,8 @@ def arches_csv(items, path):
             cols["bottom_code"] += [an.BOTTOM_ORDER.index(cs["bottom"])] * n
             cols["outlet_width"] += [a["geometry"]["outlet_width"]] * n
             cols["wall_angle"] += [a["geometry"]["angle"]] * n
-            sides = (a["geometry"].get("wall_angles") or [[a["geometry"]["angle"]] * 2] * (v["outlet"] + 1))[v["outlet"]]
+            both = [a["geometry"]["angle"]] * 2           # runs that stored one angle for both sides
+            sides = (a["geometry"].get("wall_angles") or [both] * (v["outlet"] + 1))[v["outlet"]]
             cols["wall_angle_left"] += [sides[0]] * n
             cols["wall_angle_right"] += [sides[1]] * n
             k += 1

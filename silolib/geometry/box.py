@@ -468,8 +468,9 @@ def slot_silo_from_profile(width: float, depth: float, height: float, polylines,
         raise ValueError(f"height: {height} m must exceed the highest point of the bottom {top:.4g} m")
     mesh = Mesh.empty()
     z_left, z_right = polylines[0][0][1], polylines[-1][-1][1]
-    mesh = mesh + extrude_profile_y([(0.0, height), (0.0, z_left)], 0.0, depth, ["wall_left"]).with_group("wall_band_0")
-    mesh = mesh + extrude_profile_y([(width, z_right), (width, height)], 0.0, depth, ["wall_right"]).with_group("wall_band_0")
+    left = extrude_profile_y([(0.0, height), (0.0, z_left)], 0.0, depth, ["wall_left"])
+    right = extrude_profile_y([(width, z_right), (width, height)], 0.0, depth, ["wall_right"])
+    mesh = mesh + left.with_group("wall_band_0") + right.with_group("wall_band_0")
     for j, (xl, xr) in enumerate(gaps):
         lid = extrude_profile_y([(xl, 0.0), (xr, 0.0)], 0.0, depth, [f"outlet_lid_{j}"])
         mesh = mesh + lid.with_group("outlet_lid")

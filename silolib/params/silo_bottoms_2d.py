@@ -377,6 +377,11 @@ class SiloBottoms2DParams(ScenarioParams):
 
 # Physics overrides per level (they change state_id) and run lengths (they do not).
 # quick: grain count and discharge window from benchmarks/silo_bottoms_2d_quick_error.py.
+# reference: the seed's 7500 discs at the quick level's physics (critical damping, the damping
+# study decides whether the seed's literal dashpot replaces it), discharged until empty, jammed or
+# 9 s, to see arches at the seed's 0.04 m outlets form and break or bound their rate per passage
+# (docs/silo_bottoms_2d.md "Reference level": ~1000 CPU s per simulated second of the full bed).
+# mass_fractions: the discharged fractions at which the bottoms are compared (equal mass).
 # pressure_window_s: bottom pressures are compared as means over the first this many
 # seconds of discharge (seed 002 Fig. 9: the first 70 s), the same window for every bottom.
 LEVELS = {
@@ -387,7 +392,7 @@ LEVELS = {
                   run=dict(settle_time_s=0.7, discharge_time_s=1.0, arch_window_s=0.3, pressure_window_s=0.5,
                            n_snapshots=4, record_period_s=0.02, mass_fractions=(0.1, 0.2, 0.3, 0.4))),
     "reference": dict(params=dict(),
-                      run=dict(settle_time_s=1.5, discharge_time_s=8.0, arch_window_s=1.0, pressure_window_s=2.0,
+                      run=dict(settle_time_s=1.5, discharge_time_s=9.0, arch_window_s=1.0, pressure_window_s=2.0,
                                stop_after_no_flow_s=5.0, n_snapshots=8, record_period_s=0.02,
                                mass_fractions=(0.1, 0.2, 0.3, 0.4))),
     "full": dict(params=dict(),
