@@ -974,8 +974,13 @@ def test_smoke_run_and_analyze(tmp_path):
     static = seg[(t > t_open - 0.05) & (t <= t_open)].mean(axis=0).sum()
     assert 0.2 * weight < static < 1.5 * weight
     c = A.analyze_run(rec)
-    assert all(isinstance(v, (int, float, str, bool, list, type(None))) for v in c.values()), \
+    # JSON-safe values; the equal-mass numbers are {fraction: value} maps (the keys)
+    assert all(isinstance(v, (int, float, str, bool, list, dict, type(None))) for v in c.values()), \
         {k: type(v).__name__ for k, v in c.items()}
+    assert json.loads(json.dumps(c)) == c
+    for key in ("flow_rate_at_mass_fraction", "bottom_pressure_at_mass_fraction", "normalised_bottom_pressure"):
+        assert set(c[key]) == {"0.1", "0.2", "0.3", "0.4"}, key
+    assert c["double_bottom_reading"] == "w_hoppers" and sum(c["passages_per_outlet"]) == len(exit_ids)
     assert c["discharged_mass_kg"] == pytest.approx(expected, rel=1e-12)
     s = pipeline.analyze_scenario(str(tmp_path), "silo_bottoms_2d")
     assert [c["bottom"] for c in s["cases"]] == ["double"]
