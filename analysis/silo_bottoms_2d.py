@@ -1453,6 +1453,25 @@ def equal_mass_report_rows(study: dict) -> list:
     return rows
 
 
+def equal_mass_section(study: dict) -> list:
+    """Markdown table: per quantity and fraction, each bottom's range over the seeds and the verdicts."""
+    lines = ["| quantity | fraction | " + " | ".join(BOTTOM_ORDER) + " | verdicts |",
+             "|---|---|" + "---|" * len(BOTTOM_ORDER) + "---|"]
+    for key, claim, which, want, unit in EQUAL_MASS_CLAIMS:
+        if claim == "pressure_double_lowest_equal_mass":
+            continue                       # the same numbers as the row above
+        for f, samples in study["values"][key].items():
+            cells = []
+            for b in BOTTOM_ORDER:
+                v = [x for x in samples.get(b, []) if x is not None]
+                cells.append("-" if not v else (f"{min(v):.4g}-{max(v):.4g}" if len(v) > 1 else f"{v[0]:.4g}"))
+            verdicts = ", ".join(f"{c.split('_equal_mass')[0]}: {study['verdicts'][c]['per_fraction'][f]}"
+                                 for k, c, *_ in EQUAL_MASS_CLAIMS if k == key)
+            lines.append(f"| {key.replace('_', ' ')} [{unit}] | {100 * float(f):.0f} % | " + " | ".join(cells)
+                         + f" | {verdicts} |")
+    return lines
+
+
 # ---- the double bottom's readings (silo_bottoms_2d.double_readings.table) ----------------------------
 
 #: the criteria a reading of Fig. 1b is judged by (name, what)
@@ -1598,7 +1617,8 @@ STUDIES = {
         section=damping_section, build=build_damping),
     "equal_mass": Study(
         title="silo_bottoms_2d: flow rates and bottom pressures at equal discharged mass, 3 seeds per bottom",
-        required_keys=("values", "verdicts", "seeds"), report_rows=equal_mass_report_rows, build=build_equal_mass),
+        required_keys=("values", "verdicts", "seeds"), report_rows=equal_mass_report_rows,
+        section=equal_mass_section, build=build_equal_mass),
     "double_readings": Study(
         title="silo_bottoms_2d: three readings of the double bottom (W of hoppers, flat plate with two slots, "
               "Lambda roof)",

@@ -894,6 +894,8 @@ def test_equal_mass_study_from_cases():
     assert [r["verdict"] for r in rows] == [paper.NOT_REPRODUCED, paper.REPRODUCED, paper.REPRODUCED,
                                             paper.REPRODUCED]
     assert "flat 0.29-0.31" in rows[0]["ours"]
+    table = A.equal_mass_section(d)
+    assert table[0].startswith("| quantity | fraction | flat | hopper | double |") and len(table) == 2 + 3 * 2
 
 
 def test_double_readings_study_names_the_most_consistent_reading():

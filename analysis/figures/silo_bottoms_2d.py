@@ -374,7 +374,7 @@ def arch_timeline_png(flowing_path, events_path, png_path, labels):
     colours = {0: "0.4", 1: "C3", 2: "C0"}
     names = {0: "arch standing at the end", 1: "arch broke, other outlet flowing", 2: "arch broke, no flow elsewhere"}
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(8, 0.9 * n + 1.4))
+    fig, ax = plt.subplots(figsize=(8, 0.9 * n + 2.0))
     seen = set()
     for k, lab in enumerate(labels):
         y = n - 1 - k
@@ -395,9 +395,9 @@ def arch_timeline_png(flowing_path, events_path, png_path, labels):
     ax.set_yticks([n - 1 - k + 0.5 for k in range(n)])
     ax.set_yticklabels(labels, fontsize=7)
     ax.set_xlabel("time since opening [s]")
-    ax.set_title("double bottom: outlets flowing (lower band of a row: left, upper: right) and arches; | = end of run",
-                 fontsize=9)
-    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title("double bottom, per run: left outlet (lower half of a row), right outlet (upper half);\n"
+                 "thin = flowing, thick = arch; | = end of run", fontsize=8)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.25), ncol=2, frameon=False)
     fig.tight_layout()
     return save_png(fig, png_path)
 
