@@ -102,7 +102,7 @@ def compare(ref, other):
     return out
 
 
-def verdict(yard, mpi, n):
+def verdict(yard, mpi):
     """'agrees' / 'differs' / 'fails' from the comparisons (None: the run failed)."""
     if mpi is None:
         return "fails"
@@ -149,7 +149,7 @@ def main():
             ok = "error" not in ref and "error" not in runs[name]
             cmp[name] = compare(ref, runs[name]) if ok else None
         results[case] = dict(runs=runs, comparisons=cmp,
-                             verdict=verdict(cmp[YARDSTICK], cmp["mpi -n 3"], a.n) if "error" not in ref
+                             verdict=verdict(cmp[YARDSTICK], cmp["mpi -n 3"]) if "error" not in ref
                              else "serial run failed")
         if a.json:
             write_json(a, results)

@@ -1,6 +1,9 @@
 """Launching ``benchmarks/mpi_scene.py``: serially (``yade_noserver -jN``) or under
 ``mpiexec -n N`` inside a private network namespace, at ``nice -n 10``.
 
+The ranks yield their core while they wait (``mpi_yield_when_idle``): right for a shared
+machine; on dedicated cluster cores busy polling has the lower latency.
+
 Why the namespace: in MPI mode YADE starts no servers of its own, but OpenMPI's
 ``mpiexec`` (its PMIx server) listens on 0.0.0.0 and ``::`` for the whole run, and the
 ranks' TCP transport listens on 0.0.0.0 unless ``--mca btl self,vader`` is given
@@ -27,8 +30,12 @@ def scene_command(ranks: int, threads: int, args) -> list:
     yade = [LAUNCHER, "-n", f"-j{threads}", "-x", SCENE] + [str(x) for x in args]
     if ranks == 0:
         return ["nice", "-n", "10"] + yade
+    # mpi_yield_when_idle: a rank waiting in a collective gives its core away (OpenMPI does
+    # so by itself only when it sees more ranks than cores); on this shared 2-core machine
+    # -n 2 busy-polling took 37 ms per step against 6 ms for -n 3 (which yields)
     mpi = ["mpiexec", "--allow-run-as-root", "--oversubscribe", "--bind-to", "none",
-           "--mca", "btl", "self,vader", "-x", "OMP_NUM_THREADS=1", "-n", str(ranks)]
+           "--mca", "btl", "self,vader", "--mca", "mpi_yield_when_idle", "1",
+           "-x", "OMP_NUM_THREADS=1", "-n", str(ranks)]
     inner = "ip link set lo up && exec nice -n 10 " + " ".join(shlex.quote(x) for x in mpi + yade)
     return ["unshare", "-rn", "sh", "-c", inner]
 

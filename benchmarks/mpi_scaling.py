@@ -33,17 +33,17 @@ import tempfile
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import mpi_launch  # noqa: E402
-from mpi_features import compare  # noqa: E402
+from mpi_features import PERTURBATION_M, compare, outside_box, state_array  # noqa: E402
 
 MPY_EXCHANGE = ("sendRecvStatesRunner", "isendRecvForcesRunner", "waitForcesRunner", "collisionChecker")
 # scenario -> (mpi_scene case, grains, settle steps): the scenario's particle shape and
 # contact law at a reduced size (the geometry is the slot silo of mpi_scene.py for all)
 SCENARIO_CASES = {
-    "soybean_silo": ("clumps", 1000, 3000),           # Hertz–Mindlin + rolling moment, 4-sphere clumps
-    "vibrating_silo": ("moving_facets", 3000, 8000),  # linear ViscEl spheres, HarmonicMotionEngine walls
+    "soybean_silo": ("clumps", 600, 2500),            # Hertz–Mindlin + rolling moment, 4-sphere clumps
+    "vibrating_silo": ("moving_facets", 2000, 6000),  # linear ViscEl spheres, HarmonicMotionEngine floor
     "silo_bottoms_2d": ("bottoms_2d", 2500, 6000),    # its own discs, contacts and step (flat bottom)
-    "pea_silo (dry)": ("viscel", 2000, 8000),         # linear ViscEl spheres
-    "pea_silo (wet)": ("capillary", 2000, 8000),      # ViscElCap liquid bridges
+    "pea_silo (dry)": ("viscel", 2000, 6000),         # linear ViscEl spheres
+    "pea_silo (wet)": ("capillary", 2000, 6000),      # ViscElCap liquid bridges
 }
 
 
@@ -108,6 +108,9 @@ def mpi_study(a):
                   f"load {x['load_average']:.1f}", flush=True)
     serial = [r for r in runs.get(0, []) if "error" not in r]
     ref = serial[0] if serial else None
+    # yardstick of round-off growth: the serial run with one grain moved by 1e-13 m
+    yard = mpi_launch.run_scene(0, 1, args + ["--perturb", PERTURBATION_M])
+    yardstick = compare(ref, yard) if ref is not None and "error" not in yard else None
     table = {}
     for R, rs in runs.items():
         ok = [r for r in rs if "error" not in r]
@@ -148,8 +151,17 @@ def mpi_study(a):
               f"{100 * e['median']:.0f} % ({100 * e['min']:.0f}–{100 * e['max']:.0f}) | "
               f"{row.get('speedup_wall', float('nan')):.2f} | {row.get('cpu_efficiency', float('nan')):.2f} | "
               f"{ld['median']:.1f} |")
+    print("\n| run | early rms Δx/d | final rms Δx/d | final max Δx/d | Δ mean z / d | Δ Σv² | Δ facet force |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    rows = [(f"serial, one grain moved {PERTURBATION_M:g} m", yardstick)]
+    rows += [(f"mpiexec -n {R}", table[R]["vs_serial"][0]) for R in a.ranks if R and table[R].get("vs_serial")]
+    for name, c in rows:
+        if c is not None:
+            print(f"| {name} | {c['early_rms_dx_over_d']:.2g} | {c['final_rms_dx_over_d']:.2g} | "
+                  f"{c['final_max_dx_over_d']:.2g} | {c['mean_z_diff_over_d']:+.2g} | {c['sum_v2_rel_diff']:+.2g} | "
+                  f"{c['facet_force_rel_diff']:+.2g} |")
     return dict(study="mpi", case=a.case, n=a.n, steps=a.steps, early=a.early, reps=a.reps,
-                settle=settle_run, table={str(k): v for k, v in table.items()},
+                settle=settle_run, yardstick=yardstick, table={str(k): v for k, v in table.items()},
                 runs={str(R): [{k: v for k, v in r.items() if k not in ("early", "final", "grains", "force_series")}
                                for r in rs] for R, rs in runs.items()})
 
@@ -176,10 +188,12 @@ def threads_study(a):
                 x["particle_steps_per_wall_s"] = n * x["steps"] / x["wall_s"]
                 x["particle_steps_per_cpu_s"] = n * x["steps"] / x["cpu_total_s"]
                 x["engines"] = r["ranks"][0]["engines"]
+                # a timing of a broken scene is no timing: grains through a wall are counted
+                x["outside"] = outside_box(state_array(r["final"], r["grains"])[:, :3], r["box"], r["grain_size"])
                 res[j].append(x)
                 print(f"{scen} -j{j}: {x['wall_s']:.2f} s wall, {x['cpu_total_s']:.2f} CPU s, "
-                      f"{x['particle_steps_per_wall_s']:.3g} particle-steps/s, load {x['load_average']:.1f}",
-                      flush=True)
+                      f"{x['particle_steps_per_wall_s']:.3g} particle-steps/s, load {x['load_average']:.1f}, "
+                      f"{x['outside']} grains outside the silo", flush=True)
         row = {f"j{j}": dict(wall_s=summary([x["wall_s"] for x in res[j]]),
                              cpu_s=summary([x["cpu_total_s"] for x in res[j]]),
                              particle_steps_per_wall_s=summary([x["particle_steps_per_wall_s"] for x in res[j]]),

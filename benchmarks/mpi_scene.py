@@ -5,7 +5,8 @@ Launched by ``benchmarks/mpi_features.py`` and ``benchmarks/mpi_scaling.py`` thr
 docs/SCALING.md)::
 
     unshare -rn sh -c 'ip link set lo up && mpiexec --allow-run-as-root --oversubscribe \\
-        --bind-to none --mca btl self,vader -n 3 yade_scripts/yade_noserver -n -j1 \\
+        --bind-to none --mca btl self,vader --mca mpi_yield_when_idle 1 -n 3 \\
+        yade_scripts/yade_noserver -n -j1 \\
         -x benchmarks/mpi_scene.py --case viscel --n 800 --steps 2000 --out /tmp/r.json'
 
 Without ``mpiexec`` (or with ``--serial``) the same scene runs with ``O.run``: the
@@ -290,8 +291,9 @@ class Study:
 
     def erase_below(self):
         """Outflow's job: erase grains below the outlet plane.  In parallel every process
-        erases the grains it owns with ``O.bodies.erase`` (as the package's Outflow does);
-        mpy's own collective ``bodyErase`` cannot be called from an engine."""
+        erases the grains it owns with ``O.bodies.erase``, as the package's Outflow would
+        (mpy's ``bodyErase`` needs the same ids on every rank, i.e. a gather first: not
+        tried)."""
         O = yade.wrapper.Omega()
         gone = [b.id for b in O.bodies if b.id in self._grain_set and self.owned(b)
                 and b.state.pos[2] < -ERASE_BELOW_OVER_D * GRAIN_D_M]
@@ -334,9 +336,6 @@ def engine_times(O):
         t, c = out.get(name, (0.0, 0))
         out[name] = [t + e.execTime * 1e-9, c + e.execCount]
     return out
-
-
-MPY_EXCHANGE = ("sendRecvStatesRunner", "isendRecvForcesRunner", "waitForcesRunner", "collisionChecker")
 
 
 def run(a):
