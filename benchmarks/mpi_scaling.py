@@ -27,6 +27,7 @@ import argparse
 import json
 import os
 import random
+import shutil
 import statistics
 import sys
 import tempfile
@@ -111,6 +112,7 @@ def mpi_study(a):
     # yardstick of round-off growth: the serial run with one grain moved by 1e-13 m
     yard = mpi_launch.run_scene(0, 1, args + ["--perturb", PERTURBATION_M])
     yardstick = compare(ref, yard) if ref is not None and "error" not in yard else None
+    shutil.rmtree(workdir)   # the saved packing (this study's own temporary folder)
     table = {}
     for R, rs in runs.items():
         ok = [r for r in rs if "error" not in r]
@@ -203,6 +205,7 @@ def threads_study(a):
             row["speedup_j2_median"] = row["j1"]["wall_s"]["median"] / row["j2"]["wall_s"]["median"]
             row["speedup_j2_best"] = row["j1"]["wall_s"]["min"] / row["j2"]["wall_s"]["min"]
         out[scen] = dict(case=case, n=n, settle=settle_run, **row)
+    shutil.rmtree(workdir)   # the saved packings (this study's own temporary folder)
     print(f"\n# OpenMP threads, {a.steps - a.early} timed steps of a discharge from a settled packing, "
           f"{a.reps} repetitions, random order, nproc={os.cpu_count()}")
     print("| scenario | case | particles | -j1 wall s | -j2 wall s | -j2/-j1 (medians) | -j2/-j1 (best runs) "
