@@ -113,7 +113,17 @@ def test_defaults_are_table1():
     ({"shear_modulus_Pa": -1}, "shear_modulus_Pa"),
     ({"coarse_grain_factor": 5.0}, "coarse_grain_factor"),
     ({"tube": True, "tube_outlet_clearance_m": 0.001}, "tube_outlet_clearance_m"),
-    ({"tube": True, "coarse_grain_factor": 3.7}, "tube_hole_size_m"),
+    ({"tube": True, "tube_hole_size_m": 0.006}, "tube_hole_size_m"),          # 6 mm holes, 7 mm grains
+    ({"tube": True, "coarse_grain_factor": 3.7}, "tube_diameter_m"),          # bore 50 mm < 2 x 25.9 mm
+    ({"pressure_ring_height_m": 0.0}, "pressure_ring_height_m"),
+    ({"pressure_ring_height_m": -0.01}, "pressure_ring_height_m"),
+    ({"pressure_ring_height_m": 0.03}, "pressure_ring_height_m"),             # thin rings: <= 20 mm
+    ({"pressure_ring_top_m": 0.30}, "pressure_ring_top_m"),                   # the bed reaches ~0.47 m
+    ({"pressure_ring_top_m": 0.60}, "pressure_ring_top_m"),                   # above the rim
+    ({"rest_ke_per_grain_J": -1e-8}, "rest_ke_per_grain_J"),
+    ({"rest_ke_per_grain_J": 0.0}, "rest_ke_per_grain_J"),
+    ({"rest_max_speed_m_s": -0.01}, "rest_max_speed_m_s"),
+    ({"rest_hold_s": 0.0}, "rest_hold_s"),
     ({"tube": True, "tube_hole_rows": 8}, "tube_hole_rows"),
     ({"pressure_band_edges_mm": "60,20"}, "pressure_band_edges_mm"),
     ({"pressure_band_edges_mm": "20,600"}, "pressure_band_edges_mm"),
@@ -183,13 +193,16 @@ def test_hole_columns_mirror_symmetry():
 
 
 def test_sector_parameter_keeps_stored_runs_identity():
-    """sector_deg, timestep_safety and verlet_distance_over_radius were added after the
-    whole-silo quick runs were stored (results of 2026-12-13): at their defaults they are
-    left out of state_id, so those runs keep their ids; any other value is another state."""
+    """sector_deg, timestep_safety and verlet_distance_over_radius were added after runs
+    were stored: at their legacy values they are left out of state_id.  The wall's ring
+    field and the rest criterion changed the scene (a finer wall mesh, a settle to rest),
+    so every run made before them is another state: the quick runs of 2026-12-13 are no
+    longer this physics, and no parameter value brings them back."""
     before = {"sector_deg": 360, "timestep_safety": 0.5, "verlet_distance_over_radius": 0.1}
     whole = params_for_level("soybean_silo", "quick", dict(before, tube=False))
-    assert whole.state_id == "f285f86e7539ea3c"
-    assert params_for_level("soybean_silo", "quick", dict(before, tube=True)).state_id == "ec1c9ab09e5f6723"
+    explicit = params_for_level("soybean_silo", "quick", dict(tube=False, verlet_distance_over_radius=0.1))
+    assert whole.state_id == explicit.state_id                        # the legacy values leave the hash
+    assert whole.state_id != "f285f86e7539ea3c"                       # the 2026-12-13 run: old scene
     assert params_for_level("soybean_silo", "quick", {"tube": False}).state_id != whole.state_id   # Verlet 0.3
     quarter = params_for_level("soybean_silo", "quick", {"tube": False, "sector_deg": 90})
     assert quarter.sector_deg == 90.0 and quarter.state_id != whole.state_id
@@ -200,16 +213,27 @@ def test_sector_parameter_keeps_stored_runs_identity():
 
 
 def test_levels_and_tables():
-    for level in ("smoke", "quick", "full"):
+    for level in ("smoke", "quick", "reference", "full"):
         assert set(LEVELS[level]["run"]) >= {"settle_time_s", "lattice_settle_time_s", "static_time_s",
                                              "max_discharge_time_s", "snapshot_period_s"}
         header, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", f"soybean_silo.{level}.table"))
         assert "description" in header and "level" in header
-        assert {r["tube"] for r in rows} == {"False", "True"}
+        # the quick level runs the no-tube case only (its tube cannot pass the grains)
+        assert {r["tube"] for r in rows} == ({"False"} if level == "quick" else {"False", "True"})
         for r in rows:
             assert r["level"] == level
             params_for_level("soybean_silo", level,
                              {k: v for k, v in r.items() if k not in ("description", "level")})
+    # the reference level: two seeds per case, the tube passable as the seed's, filled through it
+    _, rows, _ = read_table(os.path.join(REPO, "yade_scripts", "tables", "soybean_silo.reference.table"))
+    assert sorted((r["tube"], r["seed"]) for r in rows) == [("False", "1"), ("False", "2"), ("True", "1"),
+                                                            ("True", "2")]
+    ref = params_for_level("soybean_silo", "reference", {"tube": True})
+    assert ref.tube_passable() and ref.tubular_filling and ref.coarse_grain_factor == 2.0
+    assert ref.tube_bore_over_grain == pytest.approx(0.05 / 7e-3, rel=1e-9)     # 7.1 grain sizes, the seed's
+    assert ref.tube_hole_over_grain == pytest.approx(0.025 / 7e-3, rel=1e-9)    # 3.6
+    assert LEVELS["reference"]["run"]["discharge_target_mass_kg"] >= 2.6         # past the mass -> funnel change
+    assert not params_for_level("soybean_silo", "quick", {"tube": True}).tube_passable()
     # the quick level pours (over the tube at s = 2.5, see docs); the full level pours into the tube
     q = params_for_level("soybean_silo", "quick", {"tube": True})
     assert q.fill_mode == "pour" and not q.tubular_filling and q.coarse_grain_factor == 2.5
@@ -222,6 +246,27 @@ def test_levels_and_tables():
     a = params_for_level("soybean_silo", "quick", {"tube": False})
     b = params_for_level("soybean_silo", "quick", {"tube": True})
     assert a.state_id != b.state_id
+    # every study table's rows are valid parameter sets at their level; rows shared with the
+    # reference table have its state_ids
+    ref_ids = {params_for_level("soybean_silo", "reference", {"tube": t, "seed": "1"}).state_id
+               for t in ("False", "True")}
+    for study in A.STUDIES:
+        ids = pipeline.study_state_ids("soybean_silo", study)
+        assert len(ids) == len(set(ids)) >= 2
+        assert ref_ids & set(ids), study
+
+
+def test_ring_layout_of_the_parameters():
+    """The scene's rings: every pressure_ring_height_m from the transition (85 mm exactly an
+    edge), the band edges on top, none taller than the ring height, up to pressure_ring_top_m."""
+    p = params_for_level("soybean_silo", "quick", {})
+    e = p.ring_edges_m()
+    assert e[0] == 0.0 and e[-1] == pytest.approx(p.pressure_ring_top_m)
+    assert np.any(np.isclose(e, 0.085, atol=1e-12))
+    assert np.all(np.diff(e) <= p.pressure_ring_height_m + 1e-12) and np.all(np.diff(e) > 0)
+    for b in p.band_edges_m():
+        assert np.any(np.isclose(e, b, atol=1e-12))
+    assert p.estimated_bed_top_m() == pytest.approx(0.085 + (13.7 / 720 - 0.0017648) / (math.pi * 0.0144), rel=1e-3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -402,9 +447,9 @@ def test_verdicts_at_the_tolerance_edges():
     """Each band as the policy states it: 8 +- 2 s and 11 +- 4 s (frame intervals of the
     seed's Figs. 3-6), gamma +- 8.2 % (2x the measured run-to-run change), the band of
     the static maximum H2 (80 +- 20 mm)."""
-    _, by = rows_by_headline([fake_case(False, discharge_time_beverloo_seed_grains_s=10.0,
+    _, by = rows_by_headline([fake_case(False, level="reference", discharge_time_beverloo_seed_grains_s=10.0,
                                         overpressure_coefficient=1.18 * 1.082, band_of_max_static=1),
-                              fake_case(True, discharge_time_beverloo_seed_grains_s=15.01,
+                              fake_case(True, level="reference", discharge_time_beverloo_seed_grains_s=15.01,
                                         overpressure_coefficient=1.32 * (1 - 0.0821), flow_regime="funnel",
                                         mfi_mean=0.2)])
     assert by["discharge_time_beverloo_no_tube"]["verdict"] == paper.REPRODUCED          # 10.0 = 8 + 2
@@ -442,15 +487,17 @@ def test_discharge_ratio_is_judged_against_the_seed_to_seed_spread():
     """The tube must slow the discharge by more than 2x the T95 difference of two seeds
     (7.8 %): a ratio of 1.15 is not resolved from noise, 1.2 is."""
     for ratio, verdict in ((1.15, paper.NOT_REPRODUCED), (1.2, paper.REPRODUCED)):
-        _, by = rows_by_headline([fake_case(False), fake_case(True, discharge_time_s=20.0 * ratio)])
+        _, by = rows_by_headline([fake_case(False, level="reference"),
+                                  fake_case(True, level="reference", discharge_time_s=20.0 * ratio)])
         assert by["discharge_time_ratio"]["verdict"] == verdict, ratio
         assert by["discharge_time_ratio"]["ours"] == f"{ratio:.3g}"
 
 
 def test_a_clogged_outlet_reproduces_no_discharge_number():
-    _, by = rows_by_headline([fake_case(False, outlet_state="clogged", longest_outflow_pause_s=0.4,
-                                        discharge_time_beverloo_seed_grains_s=8.0, overpressure_coefficient=1.18),
-                              fake_case(True)])
+    _, by = rows_by_headline([fake_case(False, level="reference", outlet_state="clogged",
+                                        longest_outflow_pause_s=0.4, discharge_time_beverloo_seed_grains_s=8.0,
+                                        overpressure_coefficient=1.18),
+                              fake_case(True, level="reference")])
     assert by["outlet_flow_no_tube"]["verdict"] == paper.NOT_REPRODUCED
     assert by["outlet_flow_no_tube"]["ours"].startswith("clogged: 120 clumps out")
     for k in ("discharge_time_beverloo_no_tube", "gamma_no_tube", "flow_regime_no_tube"):
@@ -461,12 +508,23 @@ def test_a_clogged_outlet_reproduces_no_discharge_number():
 
 
 def test_a_tube_setting_not_run_is_reported_as_such():
-    _, by = rows_by_headline([fake_case(False)])
+    # at the reference level the tube is passable: a tube case not run is "not run", not reproduced
+    _, by = rows_by_headline([fake_case(False, level="reference")])
     for k in ("discharge_time_tube", "gamma_tube", "flow_regime_tube"):
         assert by[k]["ours"] == "not run" and by[k]["verdict"] == paper.NOT_REPRODUCED
     assert "discharge_time_ratio" not in by
-    _, by = rows_by_headline([fake_case(False, mfi_mean=float("nan"), flow_regime="undetermined")])
+    _, by = rows_by_headline([fake_case(False, level="reference", mfi_mean=float("nan"), flow_regime="undetermined")])
     assert by["flow_regime_no_tube"]["verdict"] == paper.NOT_REPRODUCED
+    # at the quick level the tube cannot pass the grains: its rows are not resolved, with the numbers why
+    _, by = rows_by_headline([fake_case(False)])
+    for k in ("discharge_time_tube", "gamma_tube", "flow_regime_tube"):
+        assert by[k]["verdict"] == paper.NOT_RESOLVED
+        assert "tube not passable at x2.5: bore 2.9 grain sizes, holes 1.4" in by[k]["not_resolved_why"]
+    # ... and its 0.6 s discharge cannot give the developed discharge (the static rows stay judged)
+    assert by["discharge_time_no_tube"]["verdict"] == paper.NOT_RESOLVED
+    assert by["flow_regime_no_tube"]["verdict"] == paper.NOT_RESOLVED
+    assert by["gamma_no_tube"]["verdict"] in (paper.REPRODUCED, paper.NOT_REPRODUCED)
+    assert by["max_static_band_no_tube"]["verdict"] in (paper.REPRODUCED, paper.NOT_REPRODUCED)
 
 
 # ---------------------------------------------------------------------------------------------

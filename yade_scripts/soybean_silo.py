@@ -24,17 +24,19 @@ from analysis import io  # noqa: E402
 from silolib import materials, particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.cylinder import (clip_to_sector, conical_silo, holed_tube, in_sector,  # noqa: E402
-                                       mirror_planes, point_in_silo)
+                                       mesh_ring_edges, mirror_planes, point_in_silo)
 from silolib.params.soybean_silo import POUR_GAP_FRACTION  # noqa: E402
 from silolib.pouring import hertz_impact_overlap, inlet_column_height, place_clumps_in_column  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
 from yade_scripts.common.engines import Outflow, add_mesh, bodies_in_scene, engine_list, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, run_scene  # noqa: E402
-from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
+from yade_scripts.common.stopping import StopRule  # noqa: E402
+from analysis.soybean_silo import RestWindow  # noqa: E402
 
 GSTS_INTERVAL = 10           # steps between two time-step updates
 LATTICE_GAP = 1.03           # lattice spacing / largest clump dimension
-SETTLED_KE_PER_GRAIN = 2e-7  # [J] mean kinetic energy per clump below which the bed is settled
+RING_ACCUMULATE_STEPS = 25   # steps between two additions of the ring forces (each record is their mean;
+                             # one addition reads ~5 800 facets, ~7 ms: ~1 % of a quick-level run)
 CLUMP_DISCRETIZATION = 15    # grid cells per clump size for YADE's union mass/inertia
 EMPTY_FRACTION = 0.99        # discharge ends when this fraction of the bed has left
 BLOCKED_WINDOW_S = 1.0       # no clump leaving for this long = blocked
@@ -88,6 +90,35 @@ def rolling_stiffness(p, r_member):
     return 2.25 * p.rolling_friction ** 2 * kn * r_member ** 2, kn
 
 
+def _phase_end(ctx, name):
+    return [ph for ph in ctx.phase_log if ph["name"] == name][-1]["t_end_s"]
+
+
+def wall_contact_diagnostics(O, wall_ids):
+    """What the Hertz-Mindlin wall contacts actually hold (read from YADE's interactions at
+    the end of the static phase): the friction coefficients tan(phi) the Ip2 gave the
+    grain-wall and the grain-grain pairs (distinct values), and per wall contact its
+    height, the mobilised friction |F_s| / (tan(phi) F_n) (1 = sliding), F_n [N] and
+    tan(phi); the share of wall contacts at the Coulomb limit."""
+    wall_tan, grain_tan, rows = set(), set(), []
+    for I in O.interactions:
+        if not I.isReal:
+            continue
+        ph = I.phys
+        tan_phi = float(ph.tangensOfFrictionAngle)
+        if I.id1 in wall_ids or I.id2 in wall_ids:
+            wall_tan.add(round(tan_phi, 9))
+            fn = ph.normalForce.norm()
+            if fn > 0:
+                rows.append((I.geom.contactPoint[2], ph.shearForce.norm() / (tan_phi * fn) if tan_phi > 0 else 0.0,
+                             fn, tan_phi))
+        elif O.bodies[I.id1].isClumpMember and O.bodies[I.id2].isClumpMember:
+            grain_tan.add(round(tan_phi, 9))
+    arr = np.array(rows, float).reshape(-1, 4)
+    return dict(wall_tan=sorted(wall_tan), grain_tan=sorted(grain_tan), mobilisation=arr,
+                sliding_fraction=float(np.mean(arr[:, 1] > 0.999)) if len(arr) else float("nan"))
+
+
 def main(ctx):
     # ---- parameters --------------------------------------------------------------------
     p, run = ctx.params, ctx.run_options
@@ -132,7 +163,9 @@ def main(ctx):
         fill_top = max(p.silo_height_m, float(centres[:, 2].max()) + spacing)
     edges = p.band_edges_m()
     mesh = conical_silo(p.silo_diameter_m, fill_top, p.outlet_diameter_m, p.hopper_angle_deg,
-                        band_edges=edges, n_segments=48, max_strip_height=0.04, with_outlet_lid=True)
+                        band_edges=edges, ring_edges=p.ring_edges_m(), n_segments=48, max_strip_height=0.04,
+                        with_outlet_lid=True)
+    ring_z = mesh_ring_edges(mesh)   # the rows of facets between the ring edges, bottom first
     if p.tube:
         mesh = mesh + holed_tube(p.tube_diameter_m, p.tube_outlet_clearance_m, p.silo_height_m,
                                  hole_size=p.tube_hole_size_m, hole_rows=p.tube_hole_rows,
@@ -152,12 +185,20 @@ def main(ctx):
     normals = mesh.normals()
     areas = mesh.face_areas()
     n_bands = len(edges) - 1
-    band_facets, band_normals, band_area = [], [], []
-    for k in range(n_bands):
-        idx = mesh.groups[f"wall_band_{k}"]
-        band_facets.append([faces["all"][i] for i in idx])
-        band_normals.append(normals[idx])
-        band_area.append(float(areas[idx].sum()))
+    band_area = [float(areas[mesh.groups[f"wall_band_{k}"]].sum()) for k in range(n_bands)]
+    # pressure rings: every facet of the wall below pressure_ring_top_m, with its inward
+    # normal and the unit vector up the wall's slope (the meridian: +z on the cylinder)
+    n_rings = len(ring_z) - 1
+    ring_idx = [mesh.groups[f"wall_ring_{k}"] for k in range(n_rings)]
+    ring_faces = np.concatenate(ring_idx)
+    ring_of_face = np.concatenate([np.full(len(ix), k) for k, ix in enumerate(ring_idx)])
+    ring_fid = [faces["all"][i] for i in ring_faces]
+    ring_n = normals[ring_faces]
+    up = np.array([0.0, 0.0, 1.0]) - ring_n[:, 2:3] * ring_n
+    ring_up = up / np.linalg.norm(up, axis=1)[:, None]
+    ring_area = np.bincount(ring_of_face, areas[ring_faces], n_rings)
+    ring_mid = 0.5 * (ring_z[:-1] + ring_z[1:])
+    band_of_ring = np.searchsorted(edges, ring_mid, side="right") - 1   # -1 / n_bands: outside every band
 
     # ---- grains: clumps at the lattice points (or, pouring, none yet), random orientations
     grains = []
@@ -231,15 +272,79 @@ def main(ctx):
                             allowed_below_z=0.0, grain_ids=grains)
 
     # ---- recorder ---------------------------------------------------------------------------
+    rings = dict(f=np.zeros((len(ring_fid), 3)), n=0, last=None, keep=False, t=[], fn=[], fs=[])
+
+    def facet_forces_now():
+        """Force [N] on every ring facet (F, 3); read component by component (a Vector3
+        turned into a numpy row costs 6x more)."""
+        forces = O.forces
+        return np.array([(v[0], v[1], v[2]) for v in (forces.f(i) for i in ring_fid)]).reshape(-1, 3)
+
+    def ring_sums(f):
+        """Per ring [N]: the normal force of the grains on the wall −Σ F·n (n inward) and
+        the shear force dragging the wall down its slope −Σ F·u (u up the slope): > 0
+        when the wall carries part of the grains' weight."""
+        fn = -np.einsum("ij,ij->i", f, ring_n)
+        fs = -np.einsum("ij,ij->i", f, ring_up)
+        return np.bincount(ring_of_face, fn, n_rings), np.bincount(ring_of_face, fs, n_rings)
+
+    def accumulate_rings():
+        """Called every RING_ACCUMULATE_STEPS steps (the scene's PyRunner) from the settle on."""
+        try:
+            f = facet_forces_now()
+            rings["f"] += f
+            rings["n"] += 1
+            if rings["keep"]:   # static and discharge: every addition is kept (the field's time resolution)
+                fn, fs = ring_sums(f)
+                rings["t"].append(O.time)
+                rings["fn"].append(fn)
+                rings["fs"].append(fs)
+        except Exception as e:   # stop the run; run_phase re-raises it
+            ctx.stop_with(e)
+
+    def ring_normal_force():
+        """Mean ring forces since the previous record (the instantaneous ones before the
+        accumulation starts); the shear sampler reads the same mean."""
+        f = rings["f"] / rings["n"] if rings["n"] else facet_forces_now()
+        rings.update(f=np.zeros((len(ring_fid), 3)), n=0, last=ring_sums(f))
+        return rings["last"][0]
+
     def band_pressures():
-        """Wall normal pressure [Pa] per band: −Σ F·n / A (n inward facet normals)."""
-        out = np.zeros(n_bands)
-        for k in range(n_bands):
-            s = 0.0
-            for fid, nrm in zip(band_facets[k], band_normals[k]):
-                f = O.forces.f(fid)
-                s -= f[0] * nrm[0] + f[1] * nrm[1] + f[2] * nrm[2]
-            out[k] = s / band_area[k]
+        """Wall normal pressure [Pa] per band: the band's rings' normal force / band area."""
+        fn = rings["last"][0]
+        inside = (band_of_ring >= 0) & (band_of_ring < n_bands)
+        return np.bincount(band_of_ring[inside], fn[inside], n_bands) / np.array(band_area)
+
+    lid_ids = list(faces["outlet_lid"])
+
+    def lid_force():
+        """Downward force [N] of the grains on the closed outlet lid (0 once it is erased)."""
+        return float(-sum(O.forces.f(i)[2] for i in lid_ids if O.bodies[i] is not None))
+
+    motion = dict(last=(0.0, 0.0, 0))
+
+    def grain_motion():
+        """(translational kinetic energy [J], largest speed [m/s], count) of the grains in the
+        scene (their clumps' centres)."""
+        ke, vmax, n = 0.0, 0.0, 0
+        for _, bd in bodies_in_scene(sorted(outflow.grain_ids), O.bodies):
+            v = bd.state.vel
+            v2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+            ke += 0.5 * bd.state.mass * v2
+            vmax = max(vmax, v2)
+            n += 1
+        motion["last"] = (ke, math.sqrt(vmax), n)
+        return motion["last"]
+
+    r_tube = 0.5 * p.tube_diameter_m
+
+    def in_tube_ids():
+        """Grains whose centre lies inside the tube (radius, tube bottom to rim)."""
+        out = []
+        for i, bd in bodies_in_scene(sorted(outflow.grain_ids), O.bodies):
+            x = bd.state.pos
+            if x[0] * x[0] + x[1] * x[1] < r_tube * r_tube and p.tube_outlet_clearance_m < x[2] < p.silo_height_m:
+                out.append(i)
         return out
 
     slice_half = max(SLICE_HALF_WIDTH_M, 0.75 * p.clump_size_m)
@@ -315,15 +420,29 @@ def main(ctx):
         __main__._soybean_pour = pour_batch
         O.engines = O.engines + [PyRunner(command="_soybean_pour()", virtPeriod=p.pour_batch_period_s,
                                           initRun=True, label="pour")]
+    __main__._soybean_rings = accumulate_rings
+    O.engines = O.engines + [PyRunner(command="_soybean_rings()", iterPeriod=RING_ACCUMULATE_STEPS,
+                                      dead=True, label="rings")]
 
-    ctx.add_samplers({
+    samplers_ = {
         "poured_mass": (lambda: pour["mass"] if pouring else total_mass, "kg", "mass of clumps poured in so far"),
         "discharged_mass": samplers.discharged_mass(outflow, "mass of clumps that left through the outlet"),
         "grains_in_silo": samplers.grains_in_silo(outflow, "clumps above the outlet plane"),
         "kinetic_energy": samplers.kinetic_energy(),
-        "wall_pressure": (band_pressures, "Pa", "wall normal pressure per height band (-sum F.n / band area)"),
+        "wall_ring_normal_force": (ring_normal_force, "N", "normal force of the grains on each wall ring "
+                                   "(-sum F.n, n inward; mean over the record interval from the settle on)"),
+        "wall_ring_shear_force": (lambda: rings["last"][1], "N", "shear force of the grains dragging each wall "
+                                  "ring down its slope (-sum F.u, u up the wall; > 0: the wall carries weight)"),
+        "wall_pressure": (band_pressures, "Pa", "wall normal pressure per height band (its rings' normal force / "
+                          "band area)"),
+        "outlet_lid_force": (lid_force, "N", "downward force of the grains on the closed outlet lid"),
+        "translational_kinetic_energy": (lambda: grain_motion()[0], "J", "sum of m v^2 / 2 of the clumps"),
+        "max_grain_speed": (lambda: motion["last"][1], "m/s", "speed of the fastest clump"),
         "snapshot_count": (snapshot, "1", "central-slice snapshots taken so far"),
-    })
+    }
+    if p.tube:
+        samplers_["tube_contents"] = (lambda: float(len(in_tube_ids())), "1", "clumps whose centre is inside the tube")
+    ctx.add_samplers(samplers_)
 
     # ---- filling: pour (then settle), or the heap-shaped lattice falls and settles -----------
     fill_complete = True
@@ -337,19 +456,36 @@ def main(ctx):
         if not fill_complete:
             sys.stderr.write(f"[soybean_silo] WARNING: pour incomplete: {pour['n']} of {n_clumps} clumps "
                              f"({pour['mass']:.3g} kg) in {O.time - pour['t0']:.3g} s (inlet blocked?)\n")
-        n_g = len(grains)
-        ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=POUR_SETTLE_MIN_S,
-                      until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
-        for i in faces.get("feed_pipe", []):
-            O.bodies.erase(i)
-    else:
-        n_g = len(grains)
-        ctx.run_phase("settle", duration_s=run["lattice_settle_time_s"], min_duration_s=0.25,
-                      until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
+    # ---- settle until the bed is at rest (rest_* parameters) for rest_hold_s, or the level's
+    # longest settle; the feed pipe of a tubular fill goes once the bed is at rest
+    t_fill_end = O.time
+    rest = RestWindow(p.rest_ke_per_grain_J, p.rest_max_speed_m_s, p.rest_hold_s)
+
+    def at_rest():
+        ke, vmax, n = grain_motion()
+        return rest.update(O.time, ke / max(n, 1), vmax)
+
+    labelled("rings").dead = False
+    settle_max = run["settle_time_s"] if pouring else run["lattice_settle_time_s"]
+    settle_reason = ctx.run_phase("settle", duration_s=settle_max,
+                                  min_duration_s=POUR_SETTLE_MIN_S if pouring else 0.25, until=at_rest)
+    static_at_rest_start = settle_reason == "condition"
+    settle_time = (rest.onset_s - t_fill_end) if static_at_rest_start else float("nan")
+    if not static_at_rest_start:
+        ke, vmax, n = grain_motion()
+        sys.stderr.write(f"[soybean_silo] WARNING: the bed did not come to rest within {settle_max:g} s of "
+                         f"settling: {ke / max(n, 1):.3g} J per clump (bound {p.rest_ke_per_grain_J:g}), fastest "
+                         f"{vmax:.3g} m/s (bound {p.rest_max_speed_m_s:g})\n")
+    for i in faces.get("feed_pipe", []):
+        O.bodies.erase(i)
     n_clumps = len(grains)
     yade_mass = O.bodies[grains[0]].state.mass
+    rings["keep"] = True
     ctx.run_phase("static", duration_s=run["static_time_s"])
+    static_diag = wall_contact_diagnostics(O, set(ring_fid))
     pos0 = np.array([tuple(O.bodies[i].state.pos) for i in grains])
+    mass0 = np.array([O.bodies[i].state.mass for i in grains])
+    tube_ids0 = in_tube_ids() if p.tube else []
     bed_mass = float(sum(O.bodies[i].state.mass for i in grains if O.bodies[i].state.pos[2] > 0))
     rho0 = np.hypot(pos0[:, 0], pos0[:, 1])
     # settled heap: highest clump in radial bins -> slope of the free surface
@@ -369,9 +505,23 @@ def main(ctx):
     snaps["next"] = O.time   # a snapshot right at the opening
     stop = StopRule(outflow, bed_mass_kg=bed_mass, emptied_fraction=EMPTY_FRACTION,
                     blocked_window_s=BLOCKED_WINDOW_S)
-    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=stop.until,
+    # a level may end the discharge once a set mass (whole silo) is out: the developed
+    # discharge of the reference level (the mass->funnel change at ~2.6 kg)
+    target = run.get("discharge_target_mass_kg")
+    reached = dict(target=False)
+
+    def discharge_over():
+        if stop.until():
+            return True
+        if target is not None and outflow.mass / p.sector_fraction >= target:
+            reached["target"] = True
+            return True
+        return False
+
+    reason = ctx.run_phase("discharge", duration_s=run["max_discharge_time_s"], until=discharge_over,
                            min_duration_s=0.05)
     blocked = bool(reason == "condition" and stop.reason == "blocked")
+    end_reason = "target mass" if reached["target"] else (stop.reason if reason == "condition" else reason)
 
     # ---- output -----------------------------------------------------------------------------------
     id_index = {g: k for k, g in enumerate(grains)}
@@ -380,9 +530,25 @@ def main(ctx):
     snap_ids = np.array(snaps["ids"], int)
     fields = {
         "initial_positions": io.Series(pos0, "m", "clump centres when the outlet opened"),
+        "initial_mass": io.Series(mass0, "kg", "clump masses (rows of initial_positions)"),
         "final_positions": io.Series(np.array([tuple(O.bodies[i].state.pos) for i in remaining]).reshape(-1, 3), "m",
                                      "centres of the clumps still in the scene at the end (in the silo, or "
                                      "below the outlet plane and not yet removed)"),
+        "final_index": io.Series(np.array([id_index[i] for i in remaining], int), "1",
+                                 "row of initial_positions of each final position"),
+        "tube_index_at_opening": io.Series(np.array([id_index[i] for i in tube_ids0], int), "1",
+                                           "rows of initial_positions of the clumps inside the tube at the opening"),
+        "ring_edges": io.Series(ring_z, "m", "edges of the wall's pressure rings (from the outlet plane)"),
+        "ring_area": io.Series(ring_area, "m^2", "wall area of each pressure ring (the facets of its row)"),
+        "ring_sample_time": io.Series(np.array(rings["t"]), "s", f"time of each ring-force sample (every "
+                                      f"{RING_ACCUMULATE_STEPS} steps from the static phase on)"),
+        "ring_normal_force_samples": io.Series(np.array(rings["fn"]).reshape(-1, n_rings), "N",
+                                               "normal force of the grains on each ring at ring_sample_time"),
+        "ring_shear_force_samples": io.Series(np.array(rings["fs"]).reshape(-1, n_rings), "N",
+                                              "down-slope shear force of the grains on each ring at ring_sample_time"),
+        "wall_contact_mobilisation": io.Series(static_diag["mobilisation"], "1",
+                                               "wall contacts at the end of the static phase: |F_s| / (tan(phi) F_n) "
+                                               "(1 = sliding), columns z [m], ratio, F_n [N], tan(phi)"),
         "exit_time": io.Series(np.array(outflow.exit_time), "s", "time each discharged clump left"),
         "exit_mass": io.Series(np.array(outflow.exit_mass), "kg", "mass of each discharged clump"),
         "band_edges": io.Series(edges, "m", "edges of the wall-pressure height bands (from the outlet plane)"),
@@ -398,7 +564,18 @@ def main(ctx):
     ctx.finish(fields=fields, attrs=dict(
         outlet_open_time_s=t_open, bed_mass_kg=bed_mass, n_clumps=n_clumps, n_spheres=4 * n_clumps,
         clump_mass_kg=yade_mass, clump_mass_template_kg=m_clump, member_radius_m=r_member,
-        blocked=blocked, end_reason=reason, rayleigh_timestep_s=dt_rayleigh,
+        blocked=blocked, end_reason=end_reason, rayleigh_timestep_s=dt_rayleigh,
+        settle_start_s=t_fill_end, settle_end_s=float(_phase_end(ctx, "settle")), settle_reason=settle_reason,
+        static_at_rest_start=bool(static_at_rest_start), settle_time_s=settle_time,
+        rest_onset_s=float(rest.onset_s) if rest.onset_s is not None else float("nan"),
+        rest_criterion=dict(ke_per_grain_J=p.rest_ke_per_grain_J, max_speed_m_s=p.rest_max_speed_m_s,
+                            hold_s=p.rest_hold_s),
+        wall_pair_friction_tan=static_diag["wall_tan"], grain_pair_friction_tan=static_diag["grain_tan"],
+        wall_contacts_sliding_fraction=static_diag["sliding_fraction"],
+        discharge_target_mass_kg=float(target) if target is not None else float("nan"),
+        tube_contents_at_opening=len(tube_ids0), tube_bore_over_grain=p.tube_bore_over_grain,
+        tube_hole_over_grain=p.tube_hole_over_grain, tube_passable=bool(p.tube_passable()),
+        ring_accumulate_steps=RING_ACCUMULATE_STEPS,
         timestep_fraction=p.timestep_fraction, rolling_stiffness_N_m=kr, kn_reference_N_per_m=kn_ref,
         settled_heap_angle_deg=heap_angle, fill_height_m=fill_top, slice_half_width_m=slice_half,
         layer_thickness_m=LAYER_THICKNESS_M, young_Pa=E, wall_young_Pa=E_wall,

@@ -1,6 +1,6 @@
 """soybean_silo figures: discharge curves (seed Figs. 7–8), wall pressure per band
-against time and static vs discharge (Figs. 18–24), MFI against time (Figs. 14–16),
-central-slice snapshots (Figs. 9–12).
+against time and static vs discharge (Figs. 18–24), the static ring profile against
+Janssen / EN 1991-4, MFI against time (Figs. 14–16), central-slice snapshots (Figs. 9–12).
 
 :func:`draw` is the scenario interface's hook (:mod:`analysis.pipeline` calls it): it
 draws the summary's base cases, recomputing their curves from the run records with
@@ -86,6 +86,39 @@ def pressure_band_figure(cases, fig_dir):
     return [path, finish_figure(fig, ax, os.path.join(fig_dir, "wall_pressure_bands.png"),
                                 xlabel="wall normal pressure [Pa]", ylabel="band centre height [mm]",
                                 legend=dict(fontsize=7), layout=True)]
+
+
+def pressure_profile_figure(cases, fig_dir):
+    """Static wall pressure ring by ring against height, with Janssen / EN 1991-4 (the
+    cylinder: Janssen, EN's intermediate form and K γ z with K = 1.1(1 − sin 25°); the
+    cone: EN's hopper filling pressure fed with each) — the external check of the static
+    state."""
+    out = []
+    shown = (("janssen_K_EN", "Janssen (K_EN)", "-"), ("en_intermediate_K_EN", "EN 1991-4 intermediate (K_EN)", "--"),
+             ("k_hydrostatic_K_EN", "K_EN γ z (no wall friction)", ":"), ("janssen_K_Jaky_grain", "Janssen (Jaky K)", "-."))
+    for c, cv in cases:
+        prof = cv.get("ring_profile")
+        if not prof:
+            continue
+        n = _name(c["tube"])
+        cols = {"z": prof["z"], "p_dem": prof["p"]}
+        units = {"z": "m", "p_dem": "Pa"}
+        for key, _, _ in shown:
+            cols[key] = prof["theory"][key]
+            units[key] = "Pa"
+        path = os.path.join(fig_dir, f"wall_pressure_profile_{n}.csv")
+        io.write_csv(path, cols, units)
+        d = io.read_csv(path)
+        fig, ax = plt.subplots(figsize=(4.8, 4.6))
+        ax.plot(d["p_dem"], 1e3 * d["z"], "k.-", lw=0.8, ms=3, label="DEM, static (rings)")
+        for key, lab, ls in shown:
+            ax.plot(d[key], 1e3 * d["z"], ls, lw=1.0, label=lab)
+        ax.axhline(1e3 * prof["transition"], color="grey", lw=0.6)
+        out += [path, finish_figure(fig, ax, os.path.join(fig_dir, f"wall_pressure_profile_{n}.png"),
+                                    xlabel="static wall normal pressure [Pa]", ylabel="height [mm]",
+                                    title=("with tube" if c["tube"] else "without tube") + ": static state vs theory",
+                                    legend=dict(fontsize=7), layout=True)]
+    return out
 
 
 def mfi_figure(cases, fig_dir):
@@ -175,6 +208,7 @@ def all_figures(cases, fig_dir) -> list:
     out += discharge_figure(cases, fig_dir)
     out += pressure_time_figure(cases, fig_dir)
     out += pressure_band_figure(cases, fig_dir)
+    out += pressure_profile_figure(cases, fig_dir)
     out += mfi_figure(cases, fig_dir)
     return out
 

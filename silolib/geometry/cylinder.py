@@ -118,8 +118,47 @@ def parse_band_edges(text: str) -> np.ndarray:
     return edges
 
 
+def ring_edges(height: float, transition: float, ring_height: float, top: float | None = None) -> np.ndarray:
+    """Edges [m] of the wall's pressure rings: every ``ring_height`` [m] up and down from
+    the cone/cylinder ``transition`` [m] (so one edge lies exactly on it), from the outlet
+    plane z = 0 to ``top`` [m] (default ``height``, the rim); the lowest and the highest
+    ring are shorter where the grid does not meet 0 or ``top``.  Above ``top`` the wall
+    carries no ring."""
+    _check_positive(height=height, ring_height=ring_height)
+    top = height if top is None else top
+    if not (math.isfinite(top) and 0.0 < top <= height + 1e-12):
+        raise ValueError(f"top: rings must end within (0, height={height}] m, got {top!r}")
+    if not (math.isfinite(transition) and 0.0 <= transition <= height):
+        raise ValueError(f"transition: must lie within [0, height={height}] m, got {transition!r}")
+    k_lo = -int(math.floor(transition / ring_height + 1e-9))
+    k_hi = int(math.floor((top - transition) / ring_height + 1e-9))
+    grid = transition + ring_height * np.arange(k_lo, k_hi + 1)
+    grid = grid[(grid > 1e-9) & (grid < top - 1e-9)]
+    return np.unique(np.r_[0.0, grid, top])
+
+
+def wall_area_between(z_lo, z_hi, diameter: float, outlet_diameter: float, hopper_angle_deg: float):
+    """Lateral wall area [m^2] of the (circular) silo between heights ``z_lo`` and
+    ``z_hi`` [m] (arrays broadcast; 0 where z_hi <= z_lo): the cone's frustum
+    π (r_a + r_b) s (s its slant height) below the transition, π D Δz above.  The
+    n-gon mesh has the same areas times one perimeter factor, so ratios of areas (the
+    share of a ring inside a band) are exact for the mesh too."""
+    hh = hopper_height(diameter, outlet_diameter, hopper_angle_deg)
+    lo = np.asarray(z_lo, float)
+    hi = np.asarray(z_hi, float)
+    lo, hi = np.broadcast_arrays(np.clip(lo, 0.0, None), np.clip(hi, 0.0, None))
+    hi = np.maximum(hi, lo)
+    cone_lo, cone_hi = np.minimum(lo, hh), np.minimum(hi, hh)
+    ra = silo_radius_at(cone_lo, diameter, outlet_diameter, hopper_angle_deg)
+    rb = silo_radius_at(cone_hi, diameter, outlet_diameter, hopper_angle_deg)
+    cone = math.pi * (ra + rb) * np.hypot(cone_hi - cone_lo, rb - ra)
+    cyl = math.pi * diameter * (np.maximum(hi, hh) - np.maximum(lo, hh))
+    out = cone + cyl
+    return out if out.ndim else float(out)
+
+
 def conical_silo(diameter: float, height: float, outlet_diameter: float,
-                 hopper_angle_deg: float = 45.0, *, band_edges=None, n_segments: int = 48,
+                 hopper_angle_deg: float = 45.0, *, band_edges=None, ring_edges=None, n_segments: int = 48,
                  max_strip_height: float = 0.04, with_outlet_lid: bool = True,
                  with_top_lid: bool = False) -> Mesh:
     """Cylindrical silo of inner ``diameter`` on a conical hopper to a circular outlet.
@@ -129,6 +168,10 @@ def conical_silo(diameter: float, height: float, outlet_diameter: float,
     ``wall_band_<k>`` for k = 0 … len(band_edges) − 2 (faces whose mid-height lies in
     [band_edges[k], band_edges[k+1]) [m]; the mesh has rings at every band edge and at
     the cone/cylinder transition so a band's faces cover exactly its height interval),
+    ``wall_ring_<k>`` for every row of faces between two consecutive vertex rings below
+    the last of ``ring_edges`` (the rows are the pressure rings: their edges are
+    ``ring_edges`` (:func:`ring_edges`) and the band edges, so any band layout made of
+    these edges is a sum of whole rings; :func:`mesh_ring_edges` gives them),
     ``outlet_lid`` (disc at z = 0, normal +z) and ``top_lid`` (disc at z = height,
     normal −z) if asked.  With both lids the mesh is closed and
     :meth:`Mesh.enclosed_volume` is the silo volume.
@@ -142,8 +185,11 @@ def conical_silo(diameter: float, height: float, outlet_diameter: float,
     edges = np.asarray([] if band_edges is None else band_edges, float)
     if len(edges) and (edges[0] < 0 or edges[-1] > height + 1e-12 or np.any(np.diff(edges) <= 0)):
         raise ValueError(f"band_edges: must increase within [0, height={height}] m, got {list(edges)}")
-    # ring heights: ends, transition, band edges, and no strip taller than max_strip_height
-    zs = set([0.0, hh, height] + [float(e) for e in edges])
+    rings = np.asarray([] if ring_edges is None else ring_edges, float)
+    if len(rings) and (rings[0] < -1e-12 or rings[-1] > height + 1e-12 or np.any(np.diff(rings) <= 0)):
+        raise ValueError(f"ring_edges: must increase within [0, height={height}] m, got {list(rings)}")
+    # ring heights: ends, transition, band edges, pressure rings, and no strip taller than max_strip_height
+    zs = set([0.0, hh, height] + [float(e) for e in edges] + [float(e) for e in rings])
     zs = np.array(sorted(zs))
     fine = [zs[0]]
     for za, zb in zip(zs[:-1], zs[1:]):
@@ -168,12 +214,29 @@ def conical_silo(diameter: float, height: float, outlet_diameter: float,
               "wall": np.arange(len(faces))}
     for k in range(len(edges) - 1):
         groups[f"wall_band_{k}"] = np.nonzero((mids >= edges[k]) & (mids < edges[k + 1]))[0]
+    if len(rings):
+        row = np.repeat(np.arange(len(zs) - 1), 2 * n)
+        for k in range(int(np.searchsorted(zs, rings[-1] - 1e-12))):
+            groups[f"wall_ring_{k}"] = np.nonzero(row == k)[0]
     mesh = Mesh(verts, faces, groups)
     if with_outlet_lid:
         mesh = mesh + disc(0.5 * outlet_diameter, 0.0, "outlet_lid", n_segments=n, normal_up=True)
     if with_top_lid:
         mesh = mesh + disc(0.5 * diameter, height, "top_lid", n_segments=n, normal_up=False)
     return mesh
+
+
+def mesh_ring_edges(mesh: Mesh) -> np.ndarray:
+    """Edges [m] of the ``wall_ring_<k>`` rows of a :func:`conical_silo` mesh, from its
+    vertices (len = number of rings + 1)."""
+    k, zs = 0, []
+    while f"wall_ring_{k}" in mesh.groups:
+        z = mesh.vertices[mesh.faces[mesh.groups[f"wall_ring_{k}"]]][:, :, 2]
+        if not zs:
+            zs.append(float(z.min()))
+        zs.append(float(z.max()))
+        k += 1
+    return np.array(zs)
 
 
 def tube_hole_layout(z_bottom: float, z_top: float, hole_size: float, hole_rows: int,

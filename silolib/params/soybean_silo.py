@@ -29,6 +29,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from silolib.constants import GRAVITY
 from silolib.geometry.cylinder import SECTORS_DEG
 
@@ -42,6 +44,13 @@ INLET_FILL_FRACTION_SECTOR = 0.18   # the same in a sector's column, which keeps
 POUR_GAP_FRACTION = 0.05         # clearance between placed member spheres / member radius
 CLUMP_VOLUME_OVER_BOX = 0.5318   # union volume / (a b c) of the 4-sphere soybean clump (MC, 6.8x7.0x5.8 mm)
 DEFAULT_BAND_EDGES_MM = "20,60,100,160,240,320,400"   # 6 bands, centres 40, 80, 130, 200, 280, 360 mm
+#: the paper's tube in grain sizes (our reading: 50 mm bore, 25 mm holes; the seed's grain is 7.0 mm
+#: long): a tube passes the grains as the paper's does when it has no fewer grain sizes than these
+PAPER_TUBE_BORE_OVER_GRAIN = 0.05 / 7.0e-3     # 7.1
+PAPER_TUBE_HOLE_OVER_GRAIN = 0.025 / 7.0e-3    # 3.6
+MIN_TUBE_BORE_OVER_GRAIN = 2.0                 # below 2 grain sizes the bore jams at once: refused
+REST_KE_PER_GRAIN_J = 1e-7                     # at rest (defaults; docs/soybean_silo.md, "A static state at rest")
+REST_MAX_SPEED_M_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -55,6 +64,12 @@ class SoybeanSiloParams(ScenarioParams):
     hopper_angle_deg: float = param(45.0, "deg", "cone wall angle from the horizontal", gt=0, lt=90)
     pressure_band_edges_mm: str = param(DEFAULT_BAND_EDGES_MM, "mm",
                                         "edges of the wall-pressure height bands (comma-separated, from the outlet plane)")
+    pressure_ring_height_m: float = param(0.01, "m", "height of the wall's pressure rings, counted up and down from "
+                                          "the cone/cylinder transition (one ring edge lies on it; the band edges "
+                                          "split rings too): the wall force is recorded per ring, bands are sums",
+                                          gt=0, le=0.02)
+    pressure_ring_top_m: float = param(0.52, "m", "height up to which the wall is split into pressure rings "
+                                       "(must cover the bed)", gt=0)
     sector_deg: float = param(360.0, "deg", "simulated sector of the axisymmetric silo: 360 (whole), 180 "
                               "or 90 between frictionless mirror planes through the axis",
                               choices=SECTORS_DEG, legacy_value=360.0)
@@ -99,6 +114,12 @@ class SoybeanSiloParams(ScenarioParams):
     pour_batch_period_s: float = param(0.02, "s", "time between two pour batches (the inlet column is "
                                        "refilled every period)", gt=0, le=0.2)
     repose_angle_deg: float = param(25.0, "deg", "lattice fill: heap angle shaped on top of the lattice", ge=0, lt=60)
+    # --- the static state before the opening: at rest ---------------------------------------
+    rest_ke_per_grain_J: float = param(REST_KE_PER_GRAIN_J, "J", "at rest: mean kinetic energy per grain below this",
+                                       gt=0)
+    rest_max_speed_m_s: float = param(REST_MAX_SPEED_M_S, "m/s", "at rest: the fastest grain's speed below this", gt=0)
+    rest_hold_s: float = param(0.2, "s", "the bed is at rest once both criteria have held this long without a break "
+                               "(the settle then ends and the static window starts)", gt=0)
     # --- numerics -------------------------------------------------------------------------
     timestep_fraction: float = param(0.25, "1", "largest time step / Rayleigh step of the member sphere", gt=0, le=1)
     timestep_safety: float = param(0.5, "1", "time step / critical step sqrt(m/k) of the actual contact stiffnesses "
@@ -173,6 +194,50 @@ class SoybeanSiloParams(ScenarioParams):
         from silolib.geometry.cylinder import parse_band_edges
         return parse_band_edges(self.pressure_band_edges_mm)
 
+    def ring_edges_m(self):
+        """Edges [m] of the wall's pressure rings as the mesh has them: every
+        ``pressure_ring_height_m`` from the transition, and the band edges."""
+        from silolib.geometry.cylinder import ring_edges
+        grid = ring_edges(self.silo_height_m, self.hopper_height_m, self.pressure_ring_height_m,
+                          top=self.pressure_ring_top_m)
+        bands = self.band_edges_m()
+        edges = np.unique(np.r_[grid, bands[bands < grid[-1]]])
+        return edges[np.r_[True, np.diff(edges) > 1e-12]]
+
+    def estimated_bed_top_m(self) -> float:
+        """Height [m] of the flat bed surface that holds grain_mass_kg at the settled solid
+        fraction SOLID_FRACTION_ESTIMATE (a fit check, not a measurement)."""
+        from silolib.geometry.cylinder import silo_volume_below
+        vol = self.grain_mass_kg / (self.density_kg_m3 * SOLID_FRACTION_ESTIMATE)
+        hh = self.hopper_height_m
+        cone = silo_volume_below(hh, self.silo_diameter_m, self.outlet_diameter_m, self.hopper_angle_deg)
+        if vol <= cone:   # bisection in the cone
+            lo, hi = 0.0, hh
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if silo_volume_below(mid, self.silo_diameter_m, self.outlet_diameter_m, self.hopper_angle_deg) < vol:
+                    lo = mid
+                else:
+                    hi = mid
+            return 0.5 * (lo + hi)
+        return hh + (vol - cone) / (math.pi * 0.25 * self.silo_diameter_m ** 2)
+
+    @property
+    def tube_bore_over_grain(self) -> float:
+        """Tube diameter / largest clump dimension [1] (the paper's: 7.1)."""
+        return self.tube_diameter_m / self.clump_size_m
+
+    @property
+    def tube_hole_over_grain(self) -> float:
+        """Hole side / largest clump dimension [1] (the paper's: 3.6)."""
+        return self.tube_hole_size_m / self.clump_size_m
+
+    def tube_passable(self, slack: float = 0.02) -> bool:
+        """The tube has no fewer grain sizes across its bore and its holes than the paper's
+        (within ``slack``, relative): its contents can flow as the paper's do."""
+        return (self.tube_bore_over_grain >= (1 - slack) * PAPER_TUBE_BORE_OVER_GRAIN
+                and self.tube_hole_over_grain >= (1 - slack) * PAPER_TUBE_HOLE_OVER_GRAIN)
+
     # ---- cross-checks --------------------------------------------------------------------
     def check_consistency(self):
         if self.outlet_diameter_m >= self.silo_diameter_m:
@@ -188,7 +253,14 @@ class SoybeanSiloParams(ScenarioParams):
         except ValueError as e:
             raise ValueError(f"pressure_band_edges_mm: {e}") from None
         if edges[-1] > self.silo_height_m:
-            raise ValueError(f"pressure_band_edges_mm: top edge {edges[-1]:.3f} m above silo_height_m")
+            raise ValueError(f"pressure_band_edges_mm: top edge {edges[-1]:.3f} m above silo_height_m "
+                             f"{self.silo_height_m} m (a band edge outside the silo)")
+        if self.pressure_ring_top_m > self.silo_height_m + 1e-12:
+            raise ValueError(f"pressure_ring_top_m: {self.pressure_ring_top_m} m is above the rim "
+                             f"(silo_height_m {self.silo_height_m} m)")
+        if edges[-1] > self.pressure_ring_top_m + 1e-12:
+            raise ValueError(f"pressure_band_edges_mm: top edge {edges[-1]:.3f} m above the rings' top "
+                             f"pressure_ring_top_m {self.pressure_ring_top_m} m (bands are sums of rings)")
         d = self.clump_size_m
         if d >= 0.5 * self.outlet_diameter_m:
             raise ValueError(f"coarse_grain_factor: clump size {d:.4g} m is more than half the outlet "
@@ -199,6 +271,11 @@ class SoybeanSiloParams(ScenarioParams):
             raise ValueError(f"grain_mass_kg: {self.grain_mass_kg} kg needs ≈{bulk * 1e3:.1f} L at solid "
                              f"fraction {SOLID_FRACTION_ESTIMATE}; the silo holds "
                              f"{self.silo_volume_m3() * 1e3:.1f} L")
+        bed_top = self.estimated_bed_top_m()
+        if self.pressure_ring_top_m < bed_top + d:
+            raise ValueError(f"pressure_ring_top_m: the rings end at {self.pressure_ring_top_m:.4g} m, below the "
+                             f"bed's estimated top {bed_top:.4g} m plus one clump ({d:.4g} m): they do not cover "
+                             "the bed")
         if self.estimated_simulated_grain_count() < 20:
             raise ValueError(f"grain_mass_kg: only {self.estimated_simulated_grain_count()} clumps in the "
                              f"simulated {self.sector_deg:g} deg; need >= 20")
@@ -222,6 +299,10 @@ class SoybeanSiloParams(ScenarioParams):
                 raise ValueError(f"tube_hole_columns: {self.tube_hole_columns} hole columns are not symmetric "
                                  "about the mirror plane at 90 deg of a quarter sector (need an even number)")
             rt = 0.5 * self.tube_diameter_m
+            if self.tube_diameter_m < MIN_TUBE_BORE_OVER_GRAIN * d:
+                raise ValueError(f"tube_diameter_m: the bore {self.tube_diameter_m:.4g} m is smaller than "
+                                 f"{MIN_TUBE_BORE_OVER_GRAIN:g} grain sizes ({MIN_TUBE_BORE_OVER_GRAIN:g} x "
+                                 f"{d:.4g} m = {MIN_TUBE_BORE_OVER_GRAIN * d:.4g} m): it would jam at once")
             if self.tube_diameter_m >= self.silo_diameter_m - 2 * d:
                 raise ValueError(f"tube_diameter_m: {self.tube_diameter_m} m leaves no room for grains "
                                  f"in a silo of {self.silo_diameter_m} m")
@@ -260,21 +341,38 @@ class SoybeanSiloParams(ScenarioParams):
 # but the contact loop takes about as much back (no net saving measured); the headlines move by at
 # most 7 %, about the noise of the contact order alone; two seeds differ by up to 44 % (the MFI)
 # (sweep table, docs/soybean_silo.md).
+# settle_time_s / lattice_settle_time_s are the LONGEST settles: the settle ends once the bed is at
+# rest (rest_* parameters) for rest_hold_s; the static window (static_time_s) follows.
 QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance_over_radius=0.3)
+#: the reference level's tube: the seed's tube scaled with the grains (x2: bore 100 mm, holes 50 mm, so
+#: 7.1 and 3.6 grain sizes as the seed's 50 / 25 mm for 7 mm grains) -- a model choice; the hole rows
+#: start higher (120 mm) to keep one hole of wall above the tube's bottom end
+REFERENCE_TUBE = dict(tube_diameter_m=0.10, tube_hole_size_m=0.05, tube_first_row_m=0.12)
 LEVELS = {
     # a few hundred coarse clumps in the cone: checks the pipeline, not the physics
     "smoke": dict(params=dict(QUICK_POUR, coarse_grain_factor=3.0, grain_mass_kg=0.8, tube_hole_size_m=0.03),
-                  run=dict(settle_time_s=0.3, lattice_settle_time_s=0.3, static_time_s=0.05,
+                  run=dict(settle_time_s=1.2, lattice_settle_time_s=1.2, static_time_s=0.05,
                            max_discharge_time_s=0.4, snapshot_period_s=0.1, record_period_s=0.005)),
     # full silo and mass, clumps x2.5 (≈5 k clumps), poured; discharge cut after its start-up.
     # Not x3: at x3 the 70 mm outlet (3.4 clump diameters) clogs within 0.1 s (docs/soybean_silo.md)
     # The whole silo: a half or quarter sector between mirror planes is 2.6x / 5.8x cheaper but its
     # outlet clogs at s = 2.5 and 2.0 (sweep table, docs/soybean_silo.md).
+    # Its table runs the no-tube case only: at x2.5 the tube (bore 2.9 grain sizes, holes 1.4) cannot
+    # pass the grains, so its rows are "not resolved at this level" (the reference level has them).
     "quick": dict(params=dict(QUICK_POUR, coarse_grain_factor=2.5),
-                  run=dict(settle_time_s=0.3, lattice_settle_time_s=0.6, static_time_s=0.1,
+                  run=dict(settle_time_s=1.0, lattice_settle_time_s=1.0, static_time_s=0.1,
                            max_discharge_time_s=0.6, snapshot_period_s=0.05, record_period_s=0.005)),
+    # reference: clumps x2 (≈9.7 k clumps, 39 k spheres), both cases filled through a 100 mm central
+    # orifice at 3.8 kg/s (with the tube: into its bore; without: an inlet column of 48 mm radius), the
+    # tube scaled with the grains, settled to rest, 0.2 s static, discharged until 2.7 kg are out (the
+    # seed's mass -> funnel change at 390 mm, ≈ 2.6 kg) or 5 s; two seeds per case (its table).
+    "reference": dict(params=dict(REFERENCE_TUBE, coarse_grain_factor=2.0, pour_mass_rate_kg_s=3.8,
+                                  pour_inlet_radius_m=0.048, verlet_distance_over_radius=0.3),
+                      run=dict(settle_time_s=1.2, lattice_settle_time_s=1.2, static_time_s=0.2,
+                               max_discharge_time_s=5.0, discharge_target_mass_kg=2.7,
+                               snapshot_period_s=0.05, record_period_s=0.005)),
     # the seed's grains (≈78 k clumps, 312 k spheres), tubular filling at 1 kg/s: days on 2 cores (docs)
     "full": dict(params=dict(),
-                 run=dict(settle_time_s=0.5, lattice_settle_time_s=1.2, static_time_s=0.2,
+                 run=dict(settle_time_s=1.5, lattice_settle_time_s=1.5, static_time_s=0.2,
                           max_discharge_time_s=15.0, snapshot_period_s=0.25, record_period_s=0.005)),
 }
