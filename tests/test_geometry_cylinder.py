@@ -8,8 +8,8 @@ import pytest
 
 from silolib.geometry import Mesh
 from silolib.geometry.cylinder import (clip_to_sector, conical_silo, disc, holed_tube, hopper_height, in_sector,
-                                       mirror_planes, parse_band_edges, point_in_silo, silo_radius_at,
-                                       silo_volume_below, tube_hole_chord)
+                                       mesh_ring_edges, mirror_planes, parse_band_edges, point_in_silo, ring_edges,
+                                       silo_radius_at, silo_volume_below, tube_hole_chord, wall_area_between)
 from silolib.params import params_for_level
 from silolib.particles import random_rotations
 
@@ -246,3 +246,54 @@ def test_mirror_planes_bound_the_sector():
         clip_to_sector(Mesh.empty(), 120.0)
 
 
+
+
+# ---- the wall's pressure rings ---------------------------------------------------------------
+def test_ring_edges_are_anchored_at_the_transition():
+    e = ring_edges(H, 0.085, 0.01)
+    assert e[0] == 0.0 and e[-1] == H
+    assert np.any(np.isclose(e, 0.085, atol=1e-15))                 # one edge exactly on the transition
+    inner = e[1:-1]
+    assert np.allclose((inner - 0.085) / 0.01, np.round((inner - 0.085) / 0.01), atol=1e-9)   # on the grid
+    assert np.all(np.diff(e) <= 0.01 + 1e-12)
+    assert np.diff(e)[0] == pytest.approx(0.005) and np.diff(e)[-1] == pytest.approx(0.005)  # 0-5, 515-520 mm
+    assert ring_edges(H, 0.085, 0.02, top=0.4)[-1] == 0.4
+    for bad in (dict(ring_height=0.0), dict(ring_height=-0.01), dict(top=0.6), dict(top=0.0)):
+        kw = dict(height=H, transition=0.085, ring_height=0.01)
+        kw.update(bad)
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            ring_edges(**kw)
+
+
+def test_ring_groups_tile_the_wall_below_their_top():
+    e = ring_edges(H, 0.085, 0.01, top=0.45)
+    m = conical_silo(D, H, DO, ANGLE, band_edges=EDGES, ring_edges=e, n_segments=N)
+    got = mesh_ring_edges(m)
+    # the rows' edges: the ring grid and the band edges (60 and 100 mm split a 10 mm ring each)
+    assert np.allclose(got, np.unique(np.r_[e, EDGES[EDGES < 0.45]]), atol=1e-12)
+    rings = [m.groups[f"wall_ring_{k}"] for k in range(len(got) - 1)]
+    allr = np.concatenate(rings)
+    assert len(allr) == len(np.unique(allr))                         # disjoint
+    below = m.faces_where(np.isin(np.arange(len(m.faces)), allr))
+    zmax = m.vertices[m.faces[allr]][:, :, 2].max()
+    assert zmax == pytest.approx(0.45)                               # nothing above the rings' top
+    # their areas: the wall between 0 and 0.45 m (n-gon: the perimeter factor on the cylinder)
+    exact = wall_area_between(0.0, 0.45, D, DO, ANGLE)
+    assert below.area() == pytest.approx(exact, rel=2e-3)
+    # every band is a sum of whole rings
+    for k in range(len(EDGES) - 1):
+        band = set(m.groups[f"wall_band_{k}"].tolist())
+        members = [r for r in rings if set(r.tolist()) <= band]
+        assert sum(len(r) for r in members) == len(band)
+
+
+def test_wall_area_between_matches_the_frustum_and_cylinder_formulas():
+    slant = math.hypot(0.085, 0.12 - 0.035)
+    assert wall_area_between(0.0, 0.085, D, DO, ANGLE) == pytest.approx(math.pi * (0.12 + 0.035) * slant, rel=1e-12)
+    assert wall_area_between(0.1, 0.3, D, DO, ANGLE) == pytest.approx(math.pi * D * 0.2, rel=1e-12)
+    # across the transition: the two parts add up; reversed or empty intervals give 0
+    assert wall_area_between(0.05, 0.1, D, DO, ANGLE) == pytest.approx(
+        wall_area_between(0.05, 0.085, D, DO, ANGLE) + wall_area_between(0.085, 0.1, D, DO, ANGLE), rel=1e-12)
+    assert wall_area_between(0.2, 0.1, D, DO, ANGLE) == 0.0
+    assert np.allclose(wall_area_between([0.0, 0.1], [0.085, 0.3], D, DO, ANGLE),
+                       [math.pi * 0.155 * slant, math.pi * D * 0.2])

@@ -528,6 +528,283 @@ def test_a_tube_setting_not_run_is_reported_as_such():
 
 
 # ---------------------------------------------------------------------------------------------
+# the ring field, eq. 9 read four ways, the rest criterion
+# ---------------------------------------------------------------------------------------------
+GEOM = (0.24, 0.07, 45.0)
+
+
+def test_ring_band_shares_split_a_ring_by_wall_area():
+    rings = np.array([0.0, 0.01, 0.02, 0.085, 0.095, 0.105])
+    bands = np.array([0.0, 0.015, 0.09, 0.105])
+    sh = A.ring_band_shares(rings, bands, *GEOM)
+    assert sh.shape == (5, 3)
+    assert np.allclose(sh.sum(axis=1), 1.0)                       # the bands cover the rings
+    assert sh[0].tolist() == [1.0, 0.0, 0.0]
+    # ring 10-20 mm split at 15 mm by cone area: pi (r_a + r_b) * slant of each part (r = 35 mm + z)
+    part = lambda za, zb: math.pi * (0.035 + za + 0.035 + zb) * math.hypot(zb - za, zb - za)
+    assert sh[1, 0] == pytest.approx(part(0.01, 0.015) / part(0.01, 0.02), rel=1e-12)
+    # ring 85-95 mm (cylinder) split at 90 mm: by height
+    assert sh[3, 1] == pytest.approx(0.5, rel=1e-12) and sh[3, 2] == pytest.approx(0.5, rel=1e-12)
+    # a uniform pressure on every ring gives that pressure in every band, split or not
+    area = A.ring_band_shares(rings, rings, *GEOM)   # identity layout
+    assert np.allclose(area, np.eye(5))
+    from silolib.geometry.cylinder import wall_area_between
+    ra = wall_area_between(rings[:-1], rings[1:], *GEOM)
+    assert np.allclose(A.band_pressure_from_rings(1234.0 * ra, ra, sh), 1234.0, rtol=1e-12)
+    # over time too: (n_times, n_rings) -> (n_times, n_bands)
+    assert A.band_pressure_from_rings(np.vstack([ra, 2 * ra]), ra, sh).shape == (2, 3)
+    for bad in ([0.0, 0.2], [0.05, 0.02], [-0.01, 0.05]):    # above the rings, decreasing, below the outlet
+        with pytest.raises(ValueError, match="band_edges"):
+            A.ring_band_shares(rings, bad, *GEOM)
+
+
+def test_gamma_read_four_ways_known_answer():
+    """P_ns = 1.0, 2.0, 1.5 and P_nd = 1.3, 2.2, 3.0 (kPa) over bands 20-60-100-160 mm: the
+    static maximum is band 2 (60-100 mm, which holds 80 mm): γ there = 2.2 / 2.0 = 1.1; the
+    old max/max = 3.0 / 2.0 = 1.5 (two different bands)."""
+    g = A.gamma_readings([1.0, 2.0, 1.5], [1.3, 2.2, 3.0], [0.02, 0.06, 0.10, 0.16], smooth_s=0.05)
+    assert g.band_of_static_max == 1 and g.band_at_80mm == 1
+    assert g.gamma_at_static_max_band == pytest.approx(1.1)
+    assert g.gamma_at_80mm == pytest.approx(1.1)
+    assert g.gamma_max_over_max == pytest.approx(1.5)
+    assert np.allclose(g.gamma_per_band, [1.3, 1.1, 2.0])
+    # a layout without a band at 80 mm: NaN there, the others unchanged
+    g2 = A.gamma_readings([1.0, 2.0], [1.3, 2.2], [0.10, 0.16, 0.24], smooth_s=0.0)
+    assert math.isnan(g2.gamma_at_80mm) and g2.band_at_80mm == -1
+    assert A.band_containing([0.02, 0.06, 0.10], 0.06) == 1 and A.band_containing([0.02, 0.06], 0.3) == -1
+
+
+def test_static_maximum_height_uses_a_running_mean():
+    e = np.arange(0.0, 0.13, 0.01)                 # 12 rings of 10 mm
+    p = np.array([1, 1, 1, 2, 2, 2, 3, 3, 3, 1, 4.5, 1], float)   # one spiky ring at 100-110 mm
+    assert A.static_maximum_height(e, p, 1) == pytest.approx(0.105)
+    assert A.static_maximum_height(e, p, 3) == pytest.approx(0.075)     # the broad maximum
+    with pytest.raises(ValueError, match="ring_pressure"):
+        A.static_maximum_height(e, p[:-1])
+
+
+def test_rest_window_needs_both_criteria_for_the_hold():
+    t = np.arange(0, 1.0, 0.05)
+    ke = np.where(t < 0.3, 1e-6, 1e-9)
+    vm = np.where(t < 0.5, 0.05, 0.001)
+    vm[12] = 0.05                                   # a grain kicked at 0.6 s: the window restarts
+    onset, reached = A.rest_onset(t, ke, vm, 1e-8, 0.01, 0.2)
+    assert onset == pytest.approx(0.65) and reached == pytest.approx(0.85)
+    assert A.rest_onset(t, ke, vm, 1e-8, 0.01, 0.5) == (None, None)      # never 0.5 s without a break
+    assert A.rest_onset(t, ke, vm, 1e-8, 0.01, 0.2, t_from=0.7)[0] == pytest.approx(0.7)
+    for name, args in (("rest_ke_per_grain_J", (-1e-8, 0.01, 0.2)), ("rest_max_speed_m_s", (1e-8, 0.0, 0.2)),
+                       ("rest_hold_s", (1e-8, 0.01, float("nan")))):
+        with pytest.raises(ValueError, match=name):
+            A.RestWindow(*args)
+
+
+# ---------------------------------------------------------------------------------------------
+# silo theory (Janssen, EN 1991-4) against hand-computed values
+# ---------------------------------------------------------------------------------------------
+R_SILO = 0.12
+A_SILO, U_SILO = math.pi * R_SILO ** 2, 2 * math.pi * R_SILO
+
+
+def test_lateral_pressure_ratio_en_and_jaky():
+    # EN 1991-4 Table E.1, soybeans: phi_im = 25 deg, K_m = 0.63 = 1.1 (1 - sin 25 deg) = 1.1 x 0.577382
+    assert A.lateral_pressure_ratio(25.0) == pytest.approx(0.635120, abs=1e-6)
+    assert A.lateral_pressure_ratio(30.0, 1.0) == pytest.approx(0.5, rel=1e-12)
+    for bad in (0.0, 90.0, float("nan")):
+        with pytest.raises(ValueError, match="phi_deg"):
+            A.lateral_pressure_ratio(bad)
+
+
+def test_janssen_known_answer():
+    """K = 0.5, mu = 0.32, R = 0.12 m: z_o = R / (2 K mu) = 0.375 m; gamma = 7000 N/m^3:
+    p_ho = gamma K z_o = 1312.5 Pa; at z = z_o, Y_J = 1 - 1/e = 0.6321206:
+    p_h = 829.66 Pa, p_w = 265.49 Pa, p_v = 1659.32 Pa."""
+    j = A.janssen_pressures([0.0, 0.375, 10.0], 7000.0, A_SILO, U_SILO, 0.5, 0.32)
+    assert j["z_o"] == pytest.approx(0.375, rel=1e-12)
+    assert j["p_h"][1] == pytest.approx(829.66, abs=0.01)
+    assert j["p_w"][1] == pytest.approx(265.49, abs=0.01)
+    assert j["p_v"][1] == pytest.approx(1659.32, abs=0.01)
+    assert j["p_h"][0] == 0.0
+    assert j["p_h"][2] == pytest.approx(1312.5, rel=1e-9)            # deep: p_ho = gamma A / (mu U)
+    # shallow: K gamma z (the hydrostatic limit)
+    assert A.janssen_pressures(1e-4, 7000.0, A_SILO, U_SILO, 0.5, 0.32)["p_h"] == pytest.approx(0.35, rel=2e-4)
+    assert A.hydrostatic_lateral_pressure(0.375, 7000.0, 0.5) == pytest.approx(1312.5)
+    with pytest.raises(ValueError, match="mu"):
+        A.janssen_pressures(0.1, 7000.0, A_SILO, U_SILO, 0.5, 0.0)
+
+
+def test_en_intermediate_slenderness_known_answer():
+    """Flat surface (h_o = 0): n = -1, Y_R = 1 - 1/(1 + z/z_o) and z_V = z_o ln(1 + z/z_o).
+    At z = z_o = 0.375 m: Y_R = 0.5, p_h = 656.25 Pa; z_V = 0.375 ln 2 = 0.259930 m,
+    p_v = 1819.51 Pa.  With h_o = 0.05 m: n = -(1 + 3 h_o / r)(1 - h_o / z_o) = -(2.25)(0.866667)
+    = -1.95; at z = 0.3: Y_R = 1 - (0.25/0.325 + 1)^-1.95 = 1 - exp(-1.95 x 0.570545) = 0.671284."""
+    e = A.en_intermediate_pressures([0.375], 7000.0, A_SILO, U_SILO, 0.5, 0.32, 0.0)
+    assert e["n"] == pytest.approx(-1.0)
+    assert e["p_h"][0] == pytest.approx(656.25, rel=1e-9)
+    assert e["p_v"][0] == pytest.approx(7000.0 * 0.375 * math.log(2.0), rel=1e-9)
+    e2 = A.en_intermediate_pressures([0.3, 0.04], 7000.0, A_SILO, U_SILO, 0.5, 0.32, 0.05)
+    assert e2["n"] == pytest.approx(-1.95, rel=1e-9)
+    assert e2["p_h"][0] == pytest.approx(1312.5 * (1 - (0.25 / 0.325 + 1) ** -1.95), rel=1e-12)
+    assert e2["p_h"][0] / 1312.5 == pytest.approx(0.671284, abs=1e-6)
+    assert e2["p_h"][1] == 0.0 and e2["p_v"][1] == pytest.approx(7000.0 * 0.04)    # above the wall contact
+    # z_V is continuous at h_o and its n -> -1 limit matches the general expression nearby
+    assert A.en_intermediate_pressures([0.05 + 1e-7], 7000.0, A_SILO, U_SILO, 0.5, 0.32, 0.05)["p_v"][0] == \
+        pytest.approx(7000.0 * 0.05, rel=1e-5)
+    with pytest.raises(ValueError, match="h_o"):
+        A.en_intermediate_pressures([0.1], 7000.0, A_SILO, U_SILO, 0.5, 0.32, 0.5)
+
+
+def test_en_hopper_filling_pressures_known_answers():
+    """Shallow (the seed's 45 deg cone): beta = 45 deg, K = 0.5, mu_h = 0.32: tan beta = 1 >
+    (1 - K)/(2 mu_h) = 0.78125, so shallow; mu_heff = (1 - K)/(2 tan beta) = 0.25, F = 1 - 0.2 /
+    (1 + 1/0.25) = 0.96, n = 2 (0.8)(0.25)(1) = 0.4.  h_h = 0.12 m, gamma = 7000, p_vft = 1000 Pa,
+    at x = 0.06 m (x/h_h = 0.5, 0.5^0.4 = 0.757858): p_v = 840 (0.5 - 0.757858)/(-0.6) + 757.858
+    = 361.000 + 757.858 = 1118.858 Pa; p_n = 1074.104 Pa; p_t = 268.526 Pa.
+    Steep: beta = 20 deg, K = 0.5, mu_h = 0.4: tan 20 = 0.363970 < 0.625; F = 1 - 0.2/(1 +
+    0.363970/0.4) = 1 - 0.2/1.909925 = 0.895284; n = 1.6 (0.4)/0.363970 = 1.758386; h_h = 1,
+    gamma = 10000, p_vft = 5000, x = 0.5: 0.5^n = exp(-1.218820) = 0.295579; p_v = 10000 (0.5 -
+    0.295579)/0.758386 + 5000 (0.295579) = 2695.47 + 1477.90 = 4173.37 Pa."""
+    h = A.hopper_filling_pressures([0.06, 0.12], 0.12, 7000.0, 45.0, 0.5, 0.32, 1000.0)
+    assert not h.steep and h.mu_eff == pytest.approx(0.25) and h.F == pytest.approx(0.96) and h.n == pytest.approx(0.4)
+    assert h.p_v[0] == pytest.approx(1118.858, abs=0.002)
+    assert h.p_n[0] == pytest.approx(1074.104, abs=0.002)
+    assert h.p_t[0] == pytest.approx(268.526, abs=0.002)
+    assert h.p_v[1] == pytest.approx(1000.0, rel=1e-12)               # p_v = p_vft at the transition
+    st = A.hopper_filling_pressures([0.5], 1.0, 10000.0, 20.0, 0.5, 0.4, 5000.0)
+    assert st.steep and st.F == pytest.approx(0.895284, abs=1e-6) and st.n == pytest.approx(1.758386, abs=1e-6)
+    assert st.p_v[0] == pytest.approx(4173.37, abs=0.02)
+    assert st.p_t[0] == pytest.approx(0.4 * st.p_n[0], rel=1e-12)
+    # n = 1 exactly: the limit -r ln r; continuous with n = 1 +- 1e-6
+    h1 = A.hopper_filling_pressures([0.3], 1.0, 1000.0, 45.0, 0.5, 0.3, 100.0, b=0.2, S=1 / (0.8 * 0.25))
+    assert h1.n == pytest.approx(1.0, rel=1e-12)
+    pv1 = h1.p_v[0]
+    assert pv1 == pytest.approx(1000.0 * (-0.3 * math.log(0.3)) + 100.0 * 0.3, rel=1e-9)
+    for bad in (dict(beta_deg=90.0), dict(p_vft=-1.0), dict(b=1.0)):
+        kw = dict(x=[0.1], apex_height=0.12, unit_weight=7000.0, beta_deg=45.0, K=0.5, mu_h=0.32, p_vft=1000.0)
+        kw.update(bad)
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            A.hopper_filling_pressures(**kw)
+    with pytest.raises(ValueError, match="x"):
+        A.hopper_filling_pressures([0.2], 0.12, 7000.0, 45.0, 0.5, 0.32, 1000.0)
+
+
+def _uniform_bed(rho_b, top, n=60000, seed=3):
+    """Grain centres uniform in the silo up to ``top`` (rejection sampling), each of the mass
+    that makes the bulk density ``rho_b``."""
+    from silolib.geometry.cylinder import point_in_silo, silo_volume_below
+    rng = np.random.default_rng(seed)
+    pts = np.c_[rng.uniform(-0.12, 0.12, (4 * n, 2)), rng.uniform(0, top, 4 * n)]
+    pts = pts[point_in_silo(pts, 0.24, 0.52, 0.07, 45.0)][:n]
+    vol = silo_volume_below(top, 0.24, 0.07, 45.0)
+    return pts, np.full(len(pts), rho_b * vol / len(pts))
+
+
+def test_bulk_density_surface_and_vertical_stress_of_a_synthetic_bed():
+    x, m = _uniform_bed(700.0, 0.45)
+    assert A.bulk_density_in_cylinder(x, m, 0.24, 0.12, 0.40) == pytest.approx(700.0, rel=0.02)
+    M = m.sum()
+    assert A.equivalent_surface_height(M, 700.0, *GEOM) == pytest.approx(0.45, rel=1e-9)
+    assert A.equivalent_surface_height(0.5, 700.0, *GEOM) < 0.085             # a cone-only bed
+    # no wall support: sigma_v = weight above / A; with 30 N carried by the rings above 0.2 m: less
+    e = np.array([0.0, 0.085, 0.2, 0.3, 0.52])
+    sv0 = A.mean_vertical_stress([0.2], x, m, e, np.zeros(4), 0.24, 9.81)[0]
+    assert sv0 == pytest.approx(700.0 * 9.81 * 0.25, rel=0.02)
+    sv1 = A.mean_vertical_stress([0.2], x, m, e, np.array([0.0, 0.0, 20.0, 10.0]), 0.24, 9.81)[0]
+    assert sv0 - sv1 == pytest.approx(30.0 / A_SILO, rel=1e-9)
+    with pytest.raises(ValueError, match="z_hi"):
+        A.bulk_density_in_cylinder(x, m, 0.24, 0.3, 0.2)
+
+
+def _theory_case(kind):
+    """Ring forces of a synthetic bed whose static wall pressure is exactly Janssen (K_EN,
+    mu_w = 0.32) on the cylinder and EN's hopper pressure on the cone ('janssen'), or
+    K gamma z ('hydro'); its positions make rho_b = 700 kg/m^3 up to 0.45 m."""
+    from silolib.geometry.cylinder import ring_edges as _re, wall_area_between
+    e = _re(0.52, 0.085, 0.01)
+    ra = wall_area_between(e[:-1], e[1:], *GEOM)
+    x, m = _uniform_bed(700.0, 0.45)
+    th = A.static_theory(ring_edges=e, ring_area=ra, ring_normal_force=np.ones(len(ra)),
+                         ring_shear_force=np.zeros(len(ra)), positions=x, masses=m, band_edges=e,
+                         diameter=0.24, outlet_diameter=0.07, hopper_angle_deg=45.0, grain_size=0.0175,
+                         wall_friction=0.32, grain_friction=0.57)
+    p = th.theory["janssen_K_EN" if kind == "janssen" else "k_hydrostatic_K_EN"]
+    return e, ra, x, m, p * ra, th
+
+
+def test_static_theory_recovers_a_janssen_bed_and_a_frictionless_one():
+    for kind, pos in (("janssen", 0.0), ("hydro", 1.0)):
+        e, ra, x, m, fn, _ = _theory_case(kind)
+        th = A.static_theory(ring_edges=e, ring_area=ra, ring_normal_force=fn, ring_shear_force=0.32 * fn,
+                             positions=x, masses=m, band_edges=[0.02, 0.06, 0.085, 0.16, 0.24, 0.32, 0.40],
+                             diameter=0.24, outlet_diameter=0.07, hopper_angle_deg=45.0, grain_size=0.0175,
+                             wall_friction=0.32, grain_friction=0.57)
+        key = "janssen_K_EN" if kind == "janssen" else "k_hydrostatic_K_EN"
+        assert np.allclose(th.ratio[key], 1.0, rtol=1e-9)
+        cyl = ~np.isnan(th.position)
+        assert cyl.tolist() == [False, False, True, True, True, True]
+        assert np.allclose(th.position[cyl], pos, atol=1e-9)
+        assert np.allclose(th.mu_mobilised, 0.32)
+        inp = th.inputs
+        assert inp["bulk_density_kg_m3"]["value"] == pytest.approx(700.0, rel=0.02)
+        assert inp["equivalent_surface_m"]["value"] == pytest.approx(0.45, rel=0.01)
+        assert inp["K_EN"]["value"] == pytest.approx(0.635120, abs=1e-6)
+        assert inp["hopper_class"]["value"] == "shallow"
+        assert all("source" in v for v in inp.values())
+    # K = p_w / sigma_v from the force balance: a Janssen wall (tau = mu p) gives back K_EN
+    # where the bed is deep enough for the weight above to be resolved (0.16-0.32 m)
+    e, ra, x, m, fn, th0 = _theory_case("janssen")
+    th = A.static_theory(ring_edges=e, ring_area=ra, ring_normal_force=fn, ring_shear_force=0.32 * fn, positions=x,
+                         masses=m, band_edges=[0.16, 0.24, 0.32], diameter=0.24, outlet_diameter=0.07,
+                         hopper_angle_deg=45.0, grain_size=0.0175, wall_friction=0.32, grain_friction=0.57)
+    assert np.allclose(th.k_wall, 0.635, rtol=0.06)
+
+
+def test_tube_contents_left_fraction_known_answer():
+    init = np.array([[0.0, 0.0, 0.2], [0.01, 0.0, 0.3], [0.1, 0.0, 0.2], [0.0, 0.01, 0.4]])
+    tube_rows = [0, 1, 3]                         # three clumps in the tube at the opening
+    final = np.array([[0.0, 0.0, 0.15], [0.08, 0.0, 0.1], [0.1, 0.0, 0.1]])
+    final_index = [0, 1, 2]                      # 0 still inside, 1 left through a hole, 3 discharged
+    assert A.tube_contents_left_fraction(init, tube_rows, final, final_index, 0.025, 0.04, 0.52) == pytest.approx(2 / 3)
+    assert math.isnan(A.tube_contents_left_fraction(init, [], final, final_index, 0.025, 0.04, 0.52))
+    with pytest.raises(ValueError, match="final_index"):
+        A.tube_contents_left_fraction(init, tube_rows, final, [0, 1], 0.025, 0.04, 0.52)
+
+
+def test_bed_height_and_funnel_onset_known_answers():
+    # 720 kg/m^3: one metre of cylinder holds 720 pi 0.12^2 = 32.57 kg; 2.6 kg out lowers a 0.45 m bed by 79.8 mm
+    M = 720.0 * (0.0017648 + math.pi * 0.0144 * (0.45 - 0.085))
+    assert A.bed_height_after(0.0, M, 720.0, *GEOM) == pytest.approx(0.45, rel=1e-3)
+    assert A.bed_height_after(2.6, M, 720.0, *GEOM) == pytest.approx(0.45 - 2.6 / (720 * math.pi * 0.0144), rel=1e-3)
+    ts = np.arange(0.0, 3.0, 0.05)
+    mfi = np.where(ts < 1.5, 0.8, 0.1)
+    # the 0.2 s mean over 5 snapshots: at 1.55 s one of 0.8 and four of 0.1 = 0.24 < 0.3 (at 1.5 s: 0.38)
+    assert A.funnel_onset(ts, mfi, 0.0) == pytest.approx(1.55)
+    assert math.isnan(A.funnel_onset(ts, np.full(len(ts), 0.8), 0.0))
+    assert math.isnan(A.funnel_onset(ts, np.full(len(ts), 0.1), 0.0))   # never mass flow after the start-up
+
+
+def test_seeds_merge_into_one_case_and_widen_the_verdict():
+    a = fake_case(False, level="reference", seed=1, state_id="s1", physics_id="P", gamma_at_static_max_band=1.05,
+                  overpressure_coefficient=1.05)
+    b = fake_case(False, level="reference", seed=2, state_id="s2", physics_id="P", gamma_at_static_max_band=1.13,
+                  overpressure_coefficient=1.13)
+    level, cases = A.base_cases([a, b])
+    (c,) = cases
+    assert c["seeds"] == [1, 2] and c["seed_state_ids"] == ["s1", "s2"]
+    assert c["gamma_at_static_max_band"] == pytest.approx(1.09)
+    assert c["seed_half_range"]["gamma_at_static_max_band"] == pytest.approx(0.04)
+    assert c["cpu_time_s"] == pytest.approx(200.0)                      # both seeds' cost
+    # 1.09 is 0.09 below 1.18, outside its +-0.0968 band? no: inside; push it out by 0.02:
+    # mean 1.0732 is 0.1068 below 1.18 (> 0.0968) but within the band + half the range (0.0968 + 0.04)
+    a2, b2 = dict(a, gamma_at_static_max_band=1.0332), dict(b, gamma_at_static_max_band=1.1132)
+    _, by = rows_by_headline([a2, b2])
+    assert by["gamma_no_tube"]["verdict"] == paper.REPRODUCED and "seeds' range" in by["gamma_no_tube"]["note"]
+    assert "seeds 1, 2: 1.03, 1.11" in by["gamma_no_tube"]["ours"]
+    a3, b3 = dict(a, gamma_at_static_max_band=0.90), dict(b, gamma_at_static_max_band=0.92)
+    _, by = rows_by_headline([a3, b3])
+    assert by["gamma_no_tube"]["verdict"] == paper.NOT_REPRODUCED
+
+
+# ---------------------------------------------------------------------------------------------
 # real smoke runs
 # ---------------------------------------------------------------------------------------------
 def smoke_run(out, *sets):
