@@ -1125,6 +1125,7 @@ def analyze_run(rec) -> dict:
         tube_hole_over_grain=float(p["tube_hole_size_m"]) / (max(p["grain_length_m"], p["grain_width_m"]) * s_cg),
         tube_contents_left_fraction=_tube_left(rec),
         tube_contents_at_opening=int(a["tube_contents_at_opening"]) if "tube_contents_at_opening" in a else None,
+        timestep_safety=float(p.get("timestep_safety", 0.5)), timestep_fraction=float(p["timestep_fraction"]),
     )
     out["tube_passable"] = bool(out["tube_bore_over_grain"] >= 0.98 * PAPER_TUBE_BORE_OVER_GRAIN
                                 and out["tube_hole_over_grain"] >= 0.98 * PAPER_TUBE_HOLE_OVER_GRAIN)
@@ -1488,6 +1489,9 @@ def case_rows(c: dict) -> list:
 TUBE_HEADLINES = ("gamma_tube", "gamma_80mm_tube", "gamma_max_over_max_tube", "flow_regime_tube",
                   "discharge_time_tube", "discharge_time_beverloo_tube", "discharge_time_ratio",
                   "tube_contents_left", "static_max_height_tube", "max_static_band_tube")
+#: headlines that need the static state at rest (P_ns, its maximum, the static profile)
+STATIC_HEADLINES = ("gamma_{k}", "gamma_80mm_{k}", "gamma_max_over_max_{k}", "max_static_band_{k}",
+                    "static_max_height_{k}")
 #: headlines the quick level's 0.6 s of discharge cannot resolve
 QUICK_DISCHARGE_HEADLINES = ("discharge_time_no_tube", "discharge_time_beverloo_no_tube", "flow_regime_no_tube",
                              "funnel_onset_height_no_tube")
@@ -1521,6 +1525,16 @@ def unresolved_reasons(level: str, cases: list) -> dict:
         for h in QUICK_DISCHARGE_HEADLINES:
             why[h] = ("0.6 s of discharge (about 0.4 kg of 13.7): no developed discharge and no mass -> funnel change "
                       "(at about 2.6 kg out); see the reference level")
+    for c in cases:   # a static state that was not at rest: its static headlines are not the seed's static state
+        if c.get("static_at_rest") is False:
+            ke, vm = c.get("ke_per_grain_at_opening_J"), c.get("max_grain_speed_at_opening_m_s")
+            text = (f"the bed was not at rest at the opening ({ke:.2g} J per clump, fastest {vm:.2g} m/s): at "
+                    f"timestep_safety {c.get('timestep_safety', 0.5):g} the adaptive step heats the clumps at the "
+                    "bottom (at half of it they come to rest, docs); see the reference level") \
+                if P.finite_number(ke) is not None and P.finite_number(vm) is not None else \
+                "the bed was not at rest at the opening; see the reference level"
+            for h in STATIC_HEADLINES:
+                why.setdefault(h.format(k=_key(c["tube"])), text)
     return why
 
 

@@ -782,6 +782,21 @@ def test_bed_height_and_funnel_onset_known_answers():
     assert math.isnan(A.funnel_onset(ts, np.full(len(ts), 0.1), 0.0))   # never mass flow after the start-up
 
 
+def test_a_bed_not_at_rest_leaves_its_static_headlines_unresolved():
+    moving = dict(static_at_rest=False, ke_per_grain_at_opening_J=6e-6, max_grain_speed_at_opening_m_s=0.3,
+                  timestep_safety=0.5)
+    _, by = rows_by_headline([fake_case(False, level="reference", **moving)])
+    for k in ("gamma_no_tube", "gamma_max_over_max_no_tube", "max_static_band_no_tube"):
+        assert by[k]["verdict"] == paper.NOT_RESOLVED
+        assert "not at rest at the opening (6e-06 J per clump, fastest 0.3 m/s)" in by[k]["not_resolved_why"]
+    assert by["discharge_time_beverloo_no_tube"]["verdict"] != paper.NOT_RESOLVED   # the discharge rows stay
+    assert "NOT at rest" in by["static_at_rest_no_tube"]["ours"]
+    _, by = rows_by_headline([fake_case(False, level="reference", static_at_rest=True, settle_time_s=0.8,
+                                        ke_per_grain_at_opening_J=1e-9, max_grain_speed_at_opening_m_s=0.005)])
+    assert by["gamma_no_tube"]["verdict"] != paper.NOT_RESOLVED
+    assert by["static_at_rest_no_tube"]["ours"].startswith("at rest: the criterion held 0.80 s after the fill")
+
+
 def test_seeds_merge_into_one_case_and_widen_the_verdict():
     a = fake_case(False, level="reference", seed=1, state_id="s1", physics_id="P", gamma_at_static_max_band=1.05,
                   overpressure_coefficient=1.05)
@@ -817,6 +832,30 @@ def smoke_run(out, *sets):
     assert r.returncode == 0, r.stderr[-2000:]
     (path,) = glob.glob(os.path.join(str(out), "soybean_silo", "runs", "*.h5"))
     return io.read_run(path, scenario="soybean_silo")
+
+
+@pytest.mark.parametrize("sets, name, numbers", [
+    (["pressure_ring_height_m=0"], "pressure_ring_height_m", ()),                  # ring height <= 0
+    (["pressure_ring_height_m=-0.01"], "pressure_ring_height_m", ()),
+    (["grain_mass_kg=13.7", "pressure_ring_top_m=0.45"], "pressure_ring_top_m", ("0.45", "0.4666")),   # bed not covered
+    (["pressure_band_edges_mm=20,60,600"], "pressure_band_edges_mm", ("0.600",)),  # a band edge outside the silo
+    (["tube=True", "tube_diameter_m=0.03"], "tube_diameter_m", ("0.03", "0.042")),  # bore < 2 grain sizes: both numbers
+    (["rest_ke_per_grain_J=-1e-8"], "rest_ke_per_grain_J", ()),                    # a criterion that can never hold
+    (["rest_max_speed_m_s=0"], "rest_max_speed_m_s", ()),
+])
+def test_bad_input_through_the_scene_entry_point(tmp_path, sets, name, numbers):
+    """One ``error:`` line naming the parameter, exit status 2, nothing written."""
+    cmd = ["/usr/bin/python3", os.path.join(REPO, "yade_scripts", "yade_noserver"), "-n", "-x",
+           os.path.join(REPO, "yade_scripts", "soybean_silo.py"), "--level", "smoke", "--out", str(tmp_path / "out")]
+    for x in sets:
+        cmd += ["--set", x]
+    r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr[-1500:]
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1 and name in errors[0], r.stderr[-1500:]
+    for n in numbers:
+        assert n in errors[0]
+    assert not (tmp_path / "out").exists()
 
 
 def test_smoke_run_and_analyze(tmp_path):
@@ -867,10 +906,57 @@ def test_smoke_run_and_analyze(tmp_path):
     assert [h["key"] for h in s["headlines"]] == [h.key for h in A.HEADLINES]
     heads = {r["headline"] for r in s["report"]}
     assert {"gamma_tube", "discharge_time_tube", "flow_regime_no_tube"} <= heads   # the missing case: "not run"
+    for k in ("gamma_per_band", "gamma_at_static_max_band", "gamma_at_80mm", "gamma_max_over_max", "static_at_rest",
+              "settle_time_s", "janssen_ratio_per_band", "tube_contents_left_fraction", "discharged_mass_kg",
+              "discharge_time_extrapolated", "seeds"):
+        assert k in c, k
+    assert c["seeds"] == [p.seed]
+    assert 0.0 <= c["tube_contents_left_fraction"] <= 1.0 or c["tube_contents_at_opening"] == 0
+    by = {r["headline"]: r for r in s["report"]}
+    assert by["gamma_tube"]["verdict"] == paper.NOT_RESOLVED        # the smoke tube (bore 2.4 d) is not passable
     for f in s["figures"]:
         assert os.path.exists(os.path.join(str(tmp_path), f))
     assert "soybean_silo/figures/wall_pressure_bands.png" in s["figures"]
     assert json.load(open(tmp_path / "soybean_silo" / "summary.json"))["cases"][0]["tube"] is True
+
+
+def test_smoke_run_without_tube_comes_to_rest_and_balances_its_weight(tmp_path):
+    """The no-tube smoke bed (168 clumps in the cone): the settle ends on the rest
+    criterion; at rest, the grains' weight is carried by the closed lid and the wall rings
+    (independent expectation: the vertical force balance W = F_lid + Σ_rings (F_n n_z +
+    F_s u_z), from the recorded ring forces and the cone's geometry, within 3 %); the
+    Hertz-Mindlin pairs carry the seed's frictions; the band pressures are sums of rings."""
+    rec = smoke_run(tmp_path, "tube=False")
+    a, f, p = rec.attrs, rec.fields, rec.params
+    assert a["settle_reason"] == "condition" and a["static_at_rest_start"]
+    assert 0 < a["settle_time_s"] < LEVELS["smoke"]["run"]["settle_time_s"]
+    assert a["wall_pair_friction_tan"] == [pytest.approx(0.32)] and a["grain_pair_friction_tan"] == [pytest.approx(0.57)]
+    t = rec.time
+    st = [ph for ph in a["phases"] if ph["name"] == "static"][0]
+    sel = (t >= st["t_start_s"]) & (t <= st["t_end_s"])
+    fn = rec.series("wall_ring_normal_force")[sel].mean(axis=0)
+    fs = rec.series("wall_ring_shear_force")[sel].mean(axis=0)
+    lid = rec.series("outlet_lid_force")[sel].mean()
+    e = f["ring_edges"].data
+    cone = 0.5 * (e[:-1] + e[1:]) < 0.085
+    c45 = math.cos(math.radians(45.0))            # the cone's inward normal and up-slope vector: n_z = u_z = cos 45
+    wall_up = c45 * (fn[cone].sum() + fs[cone].sum())          # the cylinder's normals are horizontal
+    weight = GRAVITY * a["bed_mass_kg"]
+    assert lid + wall_up == pytest.approx(weight, rel=0.03)
+    assert lid > 0 and fn[~cone].sum() == pytest.approx(0.0, abs=1e-9)            # the bed is in the cone
+    # the band series is the rings summed (the rings' areas add up to the bands')
+    ra = f["ring_area"].data
+    sh = A.ring_band_shares(e, f["band_edges"].data, 0.24, 0.07, 45.0)
+    assert np.allclose(ra @ sh, f["band_area"].data, rtol=1e-9)
+    assert np.allclose(A.band_pressure_from_rings(rec.series("wall_ring_normal_force"), ra, sh),
+                       rec.series("wall_pressure"), rtol=1e-9, atol=1e-9)
+    assert len(f["ring_sample_time"].data) > 10 and f["ring_normal_force_samples"].data.shape[1] == len(ra)
+    c = A.analyze_run(rec)
+    assert c["static_at_rest"] is True and c["settle_time_s"] == pytest.approx(a["settle_time_s"])
+    assert c["max_grain_speed_at_opening_m_s"] < p["rest_max_speed_m_s"]
+    assert set(c["gamma_smoothing"]) == {"0", "0.01", "0.02", "0.05"}
+    assert c["gamma_at_static_max_band"] == pytest.approx(c["gamma_per_band"][c["band_of_max_static"]])
+    assert c["janssen_ratio_per_band"] is None                   # the smoke bed does not fill the cylinder
 
 
 def test_quarter_sector_smoke_run_stays_in_its_sector(tmp_path):

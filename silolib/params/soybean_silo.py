@@ -350,8 +350,9 @@ QUICK_POUR = dict(pour_mass_rate_kg_s=6.5, pour_into_tube=False, verlet_distance
 REFERENCE_TUBE = dict(tube_diameter_m=0.10, tube_hole_size_m=0.05, tube_first_row_m=0.12)
 LEVELS = {
     # a few hundred coarse clumps in the cone: checks the pipeline, not the physics
+    # (settled to rest: 0.8-1.2 s after the pour, measured; the settle may take up to 1.6 s)
     "smoke": dict(params=dict(QUICK_POUR, coarse_grain_factor=3.0, grain_mass_kg=0.8, tube_hole_size_m=0.03),
-                  run=dict(settle_time_s=1.2, lattice_settle_time_s=1.2, static_time_s=0.05,
+                  run=dict(settle_time_s=1.6, lattice_settle_time_s=1.6, static_time_s=0.05,
                            max_discharge_time_s=0.4, snapshot_period_s=0.1, record_period_s=0.005)),
     # full silo and mass, clumps x2.5 (≈5 k clumps), poured; discharge cut after its start-up.
     # Not x3: at x3 the 70 mm outlet (3.4 clump diameters) clogs within 0.1 s (docs/soybean_silo.md)
@@ -359,16 +360,20 @@ LEVELS = {
     # outlet clogs at s = 2.5 and 2.0 (sweep table, docs/soybean_silo.md).
     # Its table runs the no-tube case only: at x2.5 the tube (bore 2.9 grain sizes, holes 1.4) cannot
     # pass the grains, so its rows are "not resolved at this level" (the reference level has them).
+    # Its bed does not come to rest at timestep_safety 0.5 (the adaptive step heats the clumps at the
+    # bottom, docs): the settle keeps its 0.3 s and the static rows say "not at rest".
     "quick": dict(params=dict(QUICK_POUR, coarse_grain_factor=2.5),
-                  run=dict(settle_time_s=1.0, lattice_settle_time_s=1.0, static_time_s=0.1,
+                  run=dict(settle_time_s=0.3, lattice_settle_time_s=0.6, static_time_s=0.1,
                            max_discharge_time_s=0.6, snapshot_period_s=0.05, record_period_s=0.005)),
     # reference: clumps x2 (≈9.7 k clumps, 39 k spheres), both cases filled through a 100 mm central
     # orifice at 3.8 kg/s (with the tube: into its bore; without: an inlet column of 48 mm radius), the
     # tube scaled with the grains, settled to rest, 0.2 s static, discharged until 2.7 kg are out (the
     # seed's mass -> funnel change at 390 mm, ≈ 2.6 kg) or 5 s; two seeds per case (its table).
+    # timestep_safety 0.25: at 0.5 the adaptive step keeps the bottom clumps moving (1.2e-5 J each at
+    # s = 4, for ever); at 0.25 they come to rest (1e-12 J in 0.8 s) -- docs, "Why the bed never rested".
     "reference": dict(params=dict(REFERENCE_TUBE, coarse_grain_factor=2.0, pour_mass_rate_kg_s=3.8,
-                                  pour_inlet_radius_m=0.048, verlet_distance_over_radius=0.3),
-                      run=dict(settle_time_s=1.2, lattice_settle_time_s=1.2, static_time_s=0.2,
+                                  pour_inlet_radius_m=0.048, verlet_distance_over_radius=0.3, timestep_safety=0.25),
+                      run=dict(settle_time_s=1.5, lattice_settle_time_s=1.5, static_time_s=0.2,
                                max_discharge_time_s=5.0, discharge_target_mass_kg=2.7,
                                snapshot_period_s=0.05, record_period_s=0.005)),
     # the seed's grains (≈78 k clumps, 312 k spheres), tubular filling at 1 kg/s: days on 2 cores (docs)
