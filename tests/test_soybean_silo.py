@@ -979,7 +979,8 @@ def test_quarter_sector_smoke_run_stays_in_its_sector(tmp_path):
     assert c["discharged_mass_kg"] == pytest.approx(4 * float(np.sum(rec.fields["exit_mass"].data)), rel=1e-9)
     assert c["flow_rate_kg_per_s"] == pytest.approx(4 * A.discharge_time(
         *discharge.cumulative_discharge(rec.fields["exit_time"].data, rec.fields["exit_mass"].data,
-                                        a["outlet_open_time_s"]), a["bed_mass_kg"]).flow_rate_kg_per_s, rel=1e-12)
+                                        a["outlet_open_time_s"]), a["bed_mass_kg"]).flow_rate_kg_per_s, rel=1e-12,
+                                                           nan_ok=True)   # NaN when the quarter's outlet clogs
     cv = A.curves(rec)
     assert cv["md"][-1] == pytest.approx(c["discharged_mass_kg"], rel=1e-12)   # figures: whole-silo masses too
     # the pour rate is reported for the whole silo
