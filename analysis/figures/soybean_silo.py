@@ -101,8 +101,9 @@ def pressure_profile_figure(cases, fig_dir):
         if not prof:
             continue
         n = _name(c["tube"])
-        cols = {"z": prof["z"], "p_dem": prof["p"]}
-        units = {"z": "m", "p_dem": "Pa"}
+        k = A.STATIC_MAX_SMOOTH_RINGS     # single rings under a coarse grain are noisy
+        cols = {"z": prof["z"], "p_dem": prof["p"], "p_dem_running_mean": np.convolve(prof["p"], np.ones(k) / k, "same")}
+        units = {"z": "m", "p_dem": "Pa", "p_dem_running_mean": "Pa"}
         for key, _, _ in shown:
             cols[key] = prof["theory"][key]
             units[key] = "Pa"
@@ -110,7 +111,8 @@ def pressure_profile_figure(cases, fig_dir):
         io.write_csv(path, cols, units)
         d = io.read_csv(path)
         fig, ax = plt.subplots(figsize=(4.8, 4.6))
-        ax.plot(d["p_dem"], 1e3 * d["z"], "k.-", lw=0.8, ms=3, label="DEM, static (rings)")
+        ax.plot(d["p_dem"], 1e3 * d["z"], ".", color="0.6", ms=3, label="DEM, static (rings)")
+        ax.plot(d["p_dem_running_mean"], 1e3 * d["z"], "k-", lw=1.2, label=f"DEM, {k}-ring running mean")
         for key, lab, ls in shown:
             ax.plot(d[key], 1e3 * d["z"], ls, lw=1.0, label=lab)
         ax.axhline(1e3 * prof["transition"], color="grey", lw=0.6)
