@@ -797,6 +797,40 @@ def test_a_bed_not_at_rest_leaves_its_static_headlines_unresolved():
     assert by["static_at_rest_no_tube"]["ours"].startswith("at rest: the criterion held 0.80 s after the fill")
 
 
+def test_studies_build_from_their_runs(monkeypatch):
+    """halfstep pairs runs of one physics at a step and half of it and reports each
+    headline's relative change against the 5 % bar; tube lists the tube runs' headlines."""
+    from types import SimpleNamespace as NS
+    base = dict(tube=False, seed=1, coarse_grain_factor=2.0)
+    recs = [NS(params=dict(base, timestep_fraction=0.25, timestep_safety=0.25), state_id="f"),
+            NS(params=dict(base, timestep_fraction=0.125, timestep_safety=0.125), state_id="h"),
+            NS(params=dict(base, tube=True, timestep_fraction=0.25, timestep_safety=0.25), state_id="t")]
+    cases = {"f": dict(gamma_at_static_max_band=1.20, max_static_wall_pressure_Pa=2000.0, cpu_time_s=10.0),
+             "h": dict(gamma_at_static_max_band=1.26, max_static_wall_pressure_Pa=2040.0, cpu_time_s=20.0),
+             "t": dict(tube_contents_left_fraction=0.8, tube_bore_over_grain=7.14, tube_hole_over_grain=3.57,
+                       tubular_filling=True, coarse_grain_factor=2.0, cpu_time_s=5.0)}
+
+    def fake(rec):
+        return dict(cases[rec.state_id], tube=rec.params["tube"], seed=1, state_id=rec.state_id)
+    monkeypatch.setattr(A, "analyze_run", fake)
+    hs = A.build_halfstep(recs)
+    (pair,) = hs["pairs"]                     # the tube run has no half-step partner
+    assert pair["state_ids"] == ["f", "h"]
+    assert pair["relative_change"]["gamma_at_static_max_band"] == pytest.approx(0.05)
+    assert pair["relative_change"]["max_static_wall_pressure_Pa"] == pytest.approx(0.02)
+    assert pair["within_tolerance"]["max_static_wall_pressure_Pa"] is True
+    assert pair["within_tolerance"]["discharge_time_s"] is None          # not in these runs
+    assert hs["cpu_time_s"] == pytest.approx(30.0)
+    (row,) = A.halfstep_report_rows(dict(hs, source="test"))
+    assert "gamma_at_static_max_band +5.0 %" in row["ours"]
+    tb = A.build_tube(recs)
+    assert [r["state_id"] for r in tb["runs"]] == ["t"]
+    (trow,) = A.tube_report_rows(dict(tb, source="test"))
+    assert trow["verdict"] == paper.REPRODUCED and "filled through the tube" in trow["quantity"]
+    with pytest.raises(ValueError, match="no pair"):
+        A.build_halfstep(recs[:1])
+
+
 def test_seeds_merge_into_one_case_and_widen_the_verdict():
     a = fake_case(False, level="reference", seed=1, state_id="s1", physics_id="P", gamma_at_static_max_band=1.05,
                   overpressure_coefficient=1.05)
