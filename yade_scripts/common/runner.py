@@ -17,17 +17,28 @@ Order of use in a scenario script (sections as in a Dedalus example)::
 
 The fields a scene sets or reads are declared (and documented) in
 :meth:`RunContext.__init__`.
+
+Checkpoints (:mod:`yade_scripts.common.checkpoint`, docs/CHECKPOINTS.md): the phase loop
+writes one every ``--checkpoint-s`` of wall time inside a phase and one at every phase
+end; a rerun of the same state_id replays the script, each completed phase's
+``run_phase`` call restoring the state its phase ended with, and continues inside the
+interrupted phase.  State a scene changes while phases run and that is not a run-context
+field (closures' dicts and lists, RNGs, stop rules not given as ``until``) is registered
+with ``ctx.keep_state(name=obj)``; engines are looked up by label after a phase (a Python
+reference to an engine is stale once a checkpoint is loaded).
 """
 from __future__ import annotations
 
 import __main__
 import argparse
 import math
+import json
 import os
 import platform
 import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 import yade
@@ -36,6 +47,7 @@ from yade import utils
 from analysis import io
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
+from yade_scripts.common import checkpoint as ckpt
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -82,7 +94,10 @@ def _parse_cli(argv):
                     help="rerun even if the run file is complete")
     ap.add_argument("--max-steps", type=int, default=int(os.environ.get("SILO_MAX_STEPS", "0")),
                     help="testing only: stop the run at the end of the first phase that reaches this many "
-                         "steps (no run file is written)")
+                         "steps (no run file is written; no checkpoint is written or resumed)")
+    ap.add_argument("--checkpoint-s", default=os.environ.get("SILO_CHECKPOINT_S", str(ckpt.DEFAULT_PERIOD_S)),
+                    metavar="SECONDS", help="wall time between two checkpoints inside a phase (also one at "
+                    f"every phase end); 0 = none (default $SILO_CHECKPOINT_S, else {ckpt.DEFAULT_PERIOD_S:g})")
     return ap.parse_args(argv)
 
 
@@ -126,8 +141,13 @@ class RunContext:
             raise ValueError(f"--out: cannot create {self.run_dir}: {e.strerror}") from None
         if not os.access(self.run_dir, os.W_OK):
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
+        self.checkpoint_period_s = ckpt.period_from(args.checkpoint_s)
+        self._init_checkpoints(args.force)
         if io.is_complete(self.path, scenario) and not args.force:
+            if self._store is not None and self._store.entries():
+                self._store.delete_all()     # left by a run killed after writing its file
             raise SkipRun(self.path)
+        self._plan_resume(args.force)
         # ---- set by the scene (every other field is the run loop's own) ----
         #: :class:`~yade_scripts.common.engines.Outflow` that removes and logs discharged
         #: grains (scanned every tick; its grain balance is checked and stored by finish())
@@ -157,6 +177,230 @@ class RunContext:
         self._next_record = 0.0
         self._last_progress = 0.0
         __main__._silo_run = self  # the PyRunner's command calls _silo_run.tick()
+
+    # ---- checkpoints ----------------------------------------------------------------
+    def _init_checkpoints(self, force: bool):
+        """Checkpoint store and bookkeeping (no store with --max-steps: a cut test run)."""
+        self._kept = {}              # scene state registered with keep_state (saved, restored in place)
+        self._resume = None          # checkpoint.Plan of a resumed run
+        self._ckpt_request = False   # set by tick: write a checkpoint when the loop pauses
+        self._phase_done = False     # set by tick: the running phase has ended
+        self._held = None            # (step, steppers) held off after a load (checkpoint.hold_timesteppers)
+        self._energy_offsets = []    # per Mindlin law: its (unsaved) energy sums at the last load
+        self.checkpoint_stats = dict(written=0, write_wall_s=0.0, write_cpu_s=0.0, last_bytes=0, max_bytes=0)
+        self.resumes = []            # one entry per resume (or in-process reload, a test)
+        self._cpu_start, self._wall_start = time.process_time(), time.time()
+        self._last_checkpoint_wall = time.time()
+        # testing only: steps at which the run writes a checkpoint and reloads it in the same
+        # process (the reference a resumed run is compared with bit for bit, tests/test_checkpoint.py)
+        raw = os.environ.get("SILO_CHECKPOINT_RELOAD_AT", "").strip()
+        try:
+            self._reload_at = {int(x) for x in raw.split(",") if x.strip()}
+        except ValueError:
+            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: expected step numbers separated by commas, got {raw!r}") from None
+        enabled = (self.checkpoint_period_s > 0 or self._reload_at) and not self.max_steps
+        folder = ckpt.checkpoint_folder(self.out_root, self.scenario, self.params.state_id)
+        self._store = ckpt.Store(folder, self.scenario, self.params.state_id) if enabled or os.path.isdir(folder) \
+            else None
+        self._writing = bool(enabled)
+        self._settings_json = json.loads(json.dumps(dict(level=self.settings.level,
+                                                         record_period_s=self.settings.record_period_s,
+                                                         run_options=self.run_options)))
+
+    def _plan_resume(self, force: bool):
+        """Choose the checkpoint to continue from (none with --force or --max-steps)."""
+        if self._store is None or self.max_steps:
+            return
+        if force:
+            if self._store.entries() or self._store.leftovers():
+                sys.stderr.write(f"[{self.scenario}] --force: checkpoints of this run discarded "
+                                 f"({self._store.folder})\n")
+                self._store.delete_all()
+            return
+
+        def same_settings(meta):
+            if meta.get("settings") != self._settings_json:
+                raise ckpt.CheckpointError(
+                    f"checkpoint {meta.get('seq')} in {self._store.folder}: written with run settings "
+                    f"{meta.get('settings')}, this run has {self._settings_json}; rerun with the same level or "
+                    f"with --force (starts from zero)")
+
+        plan, messages = self._store.plan_resume(check_meta=same_settings)
+        for m in messages:
+            sys.stderr.write(f"[{self.scenario}] {m}\n")
+        self._resume = plan
+        if plan is not None:
+            sys.stderr.write(f"[{self.scenario}] resuming from checkpoint {plan.point.path} (phase "
+                             f"{plan.point.phase_name!r}, t = {plan.meta.get('time_s', float('nan')):.6g} s, "
+                             f"step {plan.meta.get('iter')}): the scene script is replayed, completed phases "
+                             f"restored from their end checkpoints\n")
+        sys.stderr.flush()
+
+    def keep_state(self, **objects):
+        """Register scene state that changes while phases run (a dict or list a closure
+        fills, a numpy Generator, a stop rule that is not the phase's ``until``): saved
+        with every checkpoint and restored in place when the run resumes.  Register right
+        after creating it, before the next ``run_phase``; names are unique."""
+        for name, obj in objects.items():
+            if name in self._kept:
+                raise ValueError(f"keep_state: {name!r} is registered twice")
+            self._kept[name] = obj
+
+    def _state_roots(self, until):
+        """Everything a checkpoint saves besides the scene: the run loop's own fields, the
+        outflow, the guard, the object behind the phase's ``until`` (a stop rule's
+        bound method, a callable object such as AtRest) and the scene's kept state."""
+        owner = None
+        if until is not None:
+            bound = getattr(until, "__self__", None)
+            if bound is not None and not isinstance(bound, types.ModuleType):
+                owner = bound
+            elif not isinstance(until, (types.FunctionType, types.BuiltinFunctionType)) and hasattr(until, "__dict__"):
+                owner = until
+        O = yade.wrapper.Omega()
+        run = dict(samples=self.samples,
+                   phase=None if self.phase is None else {k: v for k, v in self.phase.items() if k != "until"},
+                   phase_log=self.phase_log, particle_steps=self.particle_steps, n_particles=self._n_particles,
+                   last_iter=self._last_iter, next_record=self._next_record, poured_mass=self.poured_mass,
+                   energy_totals=self._mindlin_sums(), engine_timings=ckpt.engine_timings(),
+                   cpu_s=time.process_time() - self.cpu0, wall_s=time.time() - self.wall0,
+                   checkpoint_stats=self.checkpoint_stats, resumes=self.resumes, iter=int(O.iter))
+        return dict(run=run, outflow=self.outflow, guard=self.guard, until=owner, kept=self._kept)
+
+    def _checkpoint_due(self, O) -> bool:
+        if O.iter + 1 in self._reload_at:
+            return True
+        return (self._writing and self.checkpoint_period_s > 0
+                and time.time() - self._last_checkpoint_wall >= self.checkpoint_period_s)
+
+    def _write_checkpoint(self, kind: str):
+        """Write a checkpoint now (the loop is paused between two steps); a failed write
+        (disk full, ...) is reported and the run goes on."""
+        if not self._writing or self.truncated:
+            return
+        O = yade.wrapper.Omega()
+        names = [e["name"] for e in self.phase_log] + ([self.phase["name"]] if kind == ckpt.INSIDE else [])
+        tree = ckpt.capture(self._state_roots(self.phase["until"]))
+        meta = dict(phase_names=names, iter=int(O.iter), time_s=float(O.time), dt_s=float(O.dt),
+                    settings=self._settings_json, params=self.params.as_dict(), n_threads=int(O.numThreads),
+                    git_commit=self._git_commit())
+        try:
+            entry, size = self._store.write(kind, len(names) - 1, names[-1], tree, meta)
+        except OSError as e:
+            sys.stderr.write(f"[{self.scenario}] WARNING: checkpoint not written ({e}); the run goes on\n")
+            self._last_checkpoint_wall = time.time()
+            return
+        self._store.prune()
+        with open(os.path.join(entry.path, ckpt.META_FILE)) as f:
+            written = json.load(f)
+        st = self.checkpoint_stats
+        st["written"] += 1
+        st["write_wall_s"] += written["write_wall_s"]
+        st["write_cpu_s"] += written["write_cpu_s"]
+        st["last_bytes"] = size
+        st["max_bytes"] = max(st["max_bytes"], size)
+        self._last_checkpoint_wall = time.time()
+        if O.iter in self._reload_at:   # testing only: continue from the file just written
+            self._reload_at.discard(O.iter)
+            meta, state = self._store.read(entry)
+            self._restore_checkpoint(entry, meta, state, self.phase["until"], continuing=True, in_process=True)
+
+    def _git_commit(self) -> str:
+        if not hasattr(self, "_commit"):
+            self._commit = software_versions()["git_commit"]
+        return self._commit
+
+    def _resume_phase(self, index: int, name: str, until):
+        """A resumed run at the ``run_phase`` call of phase ``index``: None (nothing to
+        restore: run the phase), "completed" (the phase had ended: its end state is
+        restored) or "inside" (the phase was interrupted: its state is restored and it
+        goes on)."""
+        plan = self._resume
+        if plan is None or plan.consumed:
+            return None
+        names = plan.meta["phase_names"]
+        if index >= len(names) or names[index] != name:
+            raise ckpt.CheckpointError(
+                f"checkpoint {plan.point.path}: the scene's phase {index} is {name!r}, the checkpoint's is "
+                f"{names[index] if index < len(names) else None!r} (scene script changed since the checkpoint); "
+                f"rerun with --force (starts from zero)")
+        if index in plan.ends:
+            entry, meta, state = plan.ends[index]
+            continuing = plan.point.kind == ckpt.END and index == plan.point.phase_index
+            self._restore_checkpoint(entry, meta, state, until, continuing=continuing)
+            plan.consumed = continuing
+            return "completed"
+        self._restore_checkpoint(plan.point, plan.meta, plan.state, until, continuing=True)
+        plan.consumed = True
+        return "inside"
+
+    def _restore_checkpoint(self, entry, meta, state, until, *, continuing: bool, in_process: bool = False):
+        """Load a checkpoint's scene and restore the run's Python state in place.
+        ``continuing``: the run goes on from here (else the replay only reads the state
+        between two phases and loads the next checkpoint): liquid bridges and time
+        steppers are made safe to continue, costs and timers taken over."""
+        O = yade.wrapper.Omega()
+        t0 = time.time()
+        ckpt.load_scene(os.path.join(entry.path, ckpt.SCENE_FILE))
+        have, saved = sorted(self._kept), sorted(ckpt.root_keys(state, "kept"))
+        if have != saved:
+            raise ckpt.CheckpointError(f"checkpoint {entry.path}: holds scene state {saved}, the scene registers "
+                                       f"{have} at this point (scene script changed since the checkpoint); "
+                                       f"rerun with --force (starts from zero)")
+        live = self._state_roots(until)
+        ckpt.restore(live, state)
+        run = live["run"]
+        self.samples, self.phase, self.phase_log = run["samples"], run["phase"], run["phase_log"]
+        if self.phase is not None:
+            self.phase["until"] = until
+        self.particle_steps, self._n_particles = run["particle_steps"], run["n_particles"]
+        self._last_iter, self._next_record = run["last_iter"], run["next_record"]
+        self.poured_mass = run["poured_mass"]
+        self._energy_offsets = run["energy_totals"]   # the loaded laws' sums restart at zero
+        self.checkpoint_stats, self.resumes = run["checkpoint_stats"], run["resumes"]
+        ckpt.restore_engine_timings(run["engine_timings"])
+        self.energy_laws = _mindlin_laws() if O.trackEnergy else []
+        if not continuing:
+            return
+        bridges = ckpt.reset_liquid_bridges()
+        at, held = ckpt.hold_timesteppers()
+        self._held = (at, held) if held else None
+        self.cpu0 = time.process_time() - run["cpu_s"]
+        self.wall0 = time.time() - run["wall_s"]
+        st = self.checkpoint_stats      # the checkpoint read here was written after its state was taken
+        st["written"] += 1
+        st["write_wall_s"] += meta.get("write_wall_s", 0.0)
+        st["write_cpu_s"] += meta.get("write_cpu_s", 0.0)
+        self.resumes.append(dict(checkpoint=entry.name, kind=entry.kind, phase=entry.phase_name, iter=int(O.iter),
+                                 time_s=float(O.time), in_process=in_process, load_wall_s=time.time() - t0,
+                                 replay_wall_s=time.time() - self._wall_start,
+                                 replay_cpu_s=time.process_time() - self._cpu_start, **bridges))
+        self._last_checkpoint_wall = time.time()
+        if not in_process:
+            sys.stderr.write(f"[{self.scenario}] resumed at t = {O.time:.6g} s (step {O.iter}) in phase "
+                             f"{entry.phase_name!r} after {time.time() - self._wall_start:.1f} s of replay"
+                             + (f"; {bridges['stretched_bridges_dropped']} stretched liquid bridges dropped"
+                                if bridges["stretched_bridges_dropped"] else "") + "\n")
+            sys.stderr.flush()
+
+    def _run_until_pause(self, O):
+        """``O.run()`` until the loop pauses for the phase end, an error or a checkpoint;
+        a time stepper held after a load is switched on at its step on the way."""
+        while True:
+            if self._held is not None and O.iter >= self._held[0]:
+                ckpt.release_timesteppers(self._held[1])
+                self._held = None
+            if self._held is not None:
+                O.stopAtIter = self._held[0]
+            O.run()
+            O.wait()
+            O.stopAtIter = 0
+            if self._held is not None and O.iter >= self._held[0]:
+                ckpt.release_timesteppers(self._held[1])
+                self._held = None
+                if self.error is None and not self._phase_done and not self._ckpt_request:
+                    continue     # stopped only to switch the stepper on
+            return
 
     # ---- recorder -----------------------------------------------------------------
     def add_samplers(self, samplers: dict):
@@ -219,6 +463,10 @@ class RunContext:
                     ph["reason"] = "max_steps"
                     self.truncated = True
                 if done:
+                    self._phase_done = True
+                    O.pause()
+                elif self._store is not None and self._checkpoint_due(O):
+                    self._ckpt_request = True   # written by run_phase between two steps
                     O.pause()
         except Exception as e:  # stop the simulation, re-raised in run_phase
             self.stop_with(e)
@@ -261,23 +509,33 @@ class RunContext:
         if self.settings.level == "smoke" and not O.trackEnergy:
             O.trackEnergy = True   # energy budget of the smoke runs (reported in the run file)
         O.timingEnabled = True     # per-engine time: where the CPU goes (engine_time_s in the run file)
-        self.phase = dict(name=name, t0=O.time, iter0=O.iter, wall0=time.time(),
-                          duration_s=float(duration_s), until=until,
-                          min_duration_s=float(min_duration_s), reason="duration")
+        resumed = self._resume_phase(len(self.phase_log), name, until)
+        if resumed == "completed":
+            return self.phase_log[-1]["reason"]
+        if resumed is None:
+            self.phase = dict(name=name, t0=O.time, iter0=O.iter, wall0=time.time(),
+                              duration_s=float(duration_s), until=until,
+                              min_duration_s=float(min_duration_s), reason="duration")
         if self.energy_laws is None:
             self.energy_laws = _mindlin_laws() if O.trackEnergy else []
             for law in self.energy_laws:
                 law.calcEnergy = True   # Mindlin's own terms: elastic, friction, damping
+        self._phase_done = self._ckpt_request = False
         if not self.truncated:
-            if self.guard is not None:
+            if self.guard is not None and resumed is None:
                 # one step, then a check: the collider has built the contacts of grains created
                 # overlapping (or of a new batch) before any contact force has pushed them apart
                 O.step()
                 if self.error is None:
                     self.guard.check(force=True)
-            if self.error is None:
-                O.run()
-                O.wait()
+            while self.error is None:
+                self._run_until_pause(O)
+                if self._ckpt_request and self.error is None and not self._phase_done:
+                    self._ckpt_request = False
+                    self._write_checkpoint(ckpt.INSIDE)
+                    continue
+                break
+        self._ckpt_request = False
         if self.error is not None:
             raise self.error
         if self.guard is not None:
@@ -290,6 +548,7 @@ class RunContext:
         if self.truncated:
             raise RunCut(f"phase {name!r} cut after {self.max_steps} steps by --max-steps (a test of the "
                          f"start only): the run stops here, no run file is written")
+        self._write_checkpoint(ckpt.END)
         return self.phase_log[-1]["reason"]
 
     def energy_terms(self) -> dict:
@@ -303,14 +562,26 @@ class RunContext:
         sum would only be the untracked part."""
         O = yade.wrapper.Omega()
         out = {k: float(v) for k, v in O.energy.items()}
-        for law in self.energy_laws or []:
+        for law, sums in zip(self.energy_laws or [], self._mindlin_sums()):
             out["mindlin_normElast"] = out.get("mindlin_normElast", 0.0) + float(law.normElastEnergy())
-            out["mindlin_shearElast"] = out.get("mindlin_shearElast", 0.0) + float(law.shearEnergy)
-            out["mindlin_frictionDissip"] = out.get("mindlin_frictionDissip", 0.0) + float(law.frictionDissipation)
-            out["mindlin_normDampDissip"] = out.get("mindlin_normDampDissip", 0.0) + float(law.normDampDissip)
-            out["mindlin_shearDampDissip"] = out.get("mindlin_shearDampDissip", 0.0) + float(law.shearDampDissip)
+            for key, value in sums.items():
+                out[key] = out.get(key, 0.0) + value
         if self.energy_laws:
             out["balance_residual"] = float(sum(out.values()))
+        return out
+
+    def _mindlin_sums(self) -> list:
+        """Per Mindlin law: its cumulative energy terms (YADE does not save them: a loaded
+        law restarts from zero, so the sums at the last load are added)."""
+        out = []
+        for k, law in enumerate(self.energy_laws or []):
+            off = self._energy_offsets[k] if k < len(self._energy_offsets) else {}
+            out.append({"mindlin_shearElast": off.get("mindlin_shearElast", 0.0) + float(law.shearEnergy),
+                        "mindlin_frictionDissip": off.get("mindlin_frictionDissip", 0.0)
+                        + float(law.frictionDissipation),
+                        "mindlin_normDampDissip": off.get("mindlin_normDampDissip", 0.0) + float(law.normDampDissip),
+                        "mindlin_shearDampDissip": off.get("mindlin_shearDampDissip", 0.0)
+                        + float(law.shearDampDissip)})
         return out
 
     # ---- output -------------------------------------------------------------------
@@ -318,6 +589,12 @@ class RunContext:
                extra_series: dict | None = None):
         """Write the run file atomically; ``completed`` unless a test cut the run."""
         O = yade.wrapper.Omega()
+        if self._resume is not None and not self._resume.consumed:
+            raise ckpt.CheckpointError(f"checkpoint {self._resume.point.path}: the scene finished without reaching "
+                                       f"its phase {self._resume.point.phase_index} (scene script changed since "
+                                       f"the checkpoint); rerun with --force (starts from zero)")
+        if self._reload_at:
+            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: step(s) {sorted(self._reload_at)} never reached")
         ts = {"time": io.Series(np.array(self.samples["time"]), "s", "simulated time")}
         for name, (_, units, long_name) in self.samplers.items():
             ts[name] = io.Series(np.array(self.samples[name]), units, long_name)
@@ -328,7 +605,9 @@ class RunContext:
         all_attrs = dict(cpu_time_s=cpu, wall_time_s=wall, particle_steps=int(self.particle_steps),
                          particle_steps_per_s=self.particle_steps / max(cpu, 1e-9),
                          n_steps=int(O.iter), timestep_s=float(O.dt), n_threads=int(O.numThreads),
-                         phases=self.phase_log, host_cores=os.cpu_count())
+                         phases=self.phase_log, host_cores=os.cpu_count(),
+                         checkpoint_period_s=self.checkpoint_period_s, checkpoints=dict(self.checkpoint_stats),
+                         resumes=self.resumes)
         all_attrs.update(engine_times(O))
         if O.trackEnergy:
             all_attrs["energy_terms_J"] = self.energy_terms()
@@ -350,6 +629,8 @@ class RunContext:
                            time_series=ts, fields=fields or {}, attrs=all_attrs,
                            versions=software_versions(), completed=not self.truncated)
         io.write_run(self.path, rec)
+        if rec.completed and self._store is not None:
+            self._store.delete_all()     # the run file is complete: its checkpoints are no longer needed
         sys.stderr.write(f"[{self.scenario}] wrote {self.path} ({'complete' if rec.completed else 'INCOMPLETE (test cut)'}; "
                          f"{cpu:.1f} CPU s, {all_attrs['particle_steps_per_s']:.3g} particle-steps/s)\n")
         return self.path
