@@ -144,8 +144,9 @@ def main():
         recorded[f"force_{name}"] = samplers.group_force(
             ids, f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
     if law == "capillary":
-        capillary_law = labelled("capillaryLaw")
-        recorded["liquid_bridges"] = ((lambda: float(capillary_law.NLiqBridg)), "1", "number of liquid bridges")
+        # looked up at every record: a law held from here is stale once a checkpoint is loaded
+        recorded["liquid_bridges"] = ((lambda: float(labelled("capillaryLaw").NLiqBridg)), "1",
+                                      "number of liquid bridges")
     ctx.add_samplers(recorded)
 
     # ---- filling and settling ----------------------------------------------------------

@@ -109,8 +109,8 @@ def main():
     O.engines = engine_list("linear", gravity=(0, 0, -GRAVITY), damping=p.fill_damping,
                             hook_period=HOOK_PERIOD,
                             friction_pairs={(gid, gid): p.friction_grain, (gid, wid): p.friction_wall})
-    newton = labelled("newton")
     force_sum = dict(f=np.zeros(len(segments)), n=0)
+    ctx.keep_state(force_sum=force_sum)   # filled by a tick hook: saved with the checkpoints
 
     def segment_normal_force_now():
         out = np.zeros(len(segments))
@@ -190,7 +190,7 @@ def main():
     t_fall = math.sqrt(2 * COMPACTION * float(centres[:, 2].max()) / GRAVITY)
     ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=0.15 + t_fall,
                   until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
-    newton.damping = 0.0
+    labelled("newton").damping = 0.0   # by label: an engine held across a phase is stale after a resume
     ctx.run_phase("relax", duration_s=0.05)
 
     def snapshot():
@@ -261,6 +261,8 @@ def main():
     # at rest stays at rest.
     stop = StopRule(outflow, emptied_fraction=1.0, blocked_window_s=no_flow_stop,
                     at_rest=AtRest(JAM_KE_PER_GRAIN, after_no_exit_s=arch_window, name=rest_kind))
+    ctx.keep_state(snaps=snaps, snap_times=snap_times, arch_snaps=arch_snaps, last_exit=last_exit, armed=armed,
+                   seen_exits=seen_exits, stop=stop)   # changed by discharge_step: saved with the checkpoints
 
     def discharge_step():
         if snap_times and O.time >= snap_times[0]:

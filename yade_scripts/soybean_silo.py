@@ -332,6 +332,9 @@ def main():
         "snapshot_count": (snapshot, "1", "central-slice snapshots taken so far"),
     })
 
+    # changed while phases run (pour, snapshots, RNG of the placements): saved with the checkpoints
+    ctx.keep_state(rng=rng, grains=grains, member_ids=member_ids, snaps=snaps, pour=pour)
+
     # ---- filling: pour (then settle), or the heap-shaped lattice falls and settles -----------
     fill_complete = True
     if pouring:

@@ -22,7 +22,7 @@ from silolib import materials, particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry.box import vibrating_panel_box  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, labelled  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import StopRule  # noqa: E402
 
@@ -149,7 +149,7 @@ def main():
                             allowed_below_z=0.0, grain_ids=grains)
 
     def start_vibration():
-        for e in vib:
+        for e in (labelled(v.label) for v in vib):   # by label: engines held from the build are stale after a resume
             w = 2 * math.pi * p.frequency_Hz
             axis = int(np.argmax(np.abs(np.array(e.A))))
             wall = e.label.split("_", 1)[1]
@@ -212,7 +212,7 @@ def main():
                              f"{top:.3g} m; pour in more batches or a longer pour_increment_time_s")
         centres = particles.loose_lattice((-h, -h, z0), (h, h, hi_z), spacing, len(batch), seed=p.seed + k,
                                           jitter=LATTICE_JITTER, max_diameter=float(diam.max()))
-        ids = add_spheres(centres, 0.5 * diam[batch], grain_mat)
+        ids = add_spheres(centres, 0.5 * diam[batch], gid)   # material by id: the scene's own after a resume
         grains.extend(ids)
         outflow.add(ids)
         ctx.set_particle_count(len(grains))
