@@ -388,9 +388,12 @@ class Store:
                       if n.startswith(_TMP_PREFIX) or n.endswith(_REFUSED_SUFFIX))
 
     # ---- writing -------------------------------------------------------------------------
-    def write(self, kind: str, phase_index: int, phase_name: str, state_tree, meta: dict) -> tuple:
+    def write(self, kind: str, phase_index: int, phase_name: str, state, meta: dict, scene_bytes=None) -> tuple:
         """Write one checkpoint (temporary folder, renamed when whole); returns
-        ``(entry, bytes written)``.  ``meta`` is stored beside the identity and hashes."""
+        ``(entry, bytes written)``.  ``state``: a captured tree, or its pickle (bytes);
+        ``scene_bytes``: the scene as :func:`scene_bytes` gave it earlier (a phase end held
+        in memory), else the current scene is saved.  ``meta`` is stored beside the
+        identity and hashes."""
         if kind not in (INSIDE, END):
             raise ValueError(f"kind: {kind!r}")
         os.makedirs(self.folder, exist_ok=True)
@@ -403,13 +406,18 @@ class Store:
         t0, c0 = time.time(), time.process_time()
         try:
             scene = os.path.join(tmp, SCENE_FILE)
-            (self._save_scene or save_scene)(scene)
-            state = os.path.join(tmp, STATE_FILE)
-            with open(state, "wb") as f:
-                f.write(dumps(state_tree))
+            if scene_bytes is None:
+                (self._save_scene or save_scene)(scene)
+                _fsync_file(scene)
+            else:
+                with open(scene, "wb") as f:
+                    f.write(scene_bytes)
+                    f.flush()
+                    os.fsync(f.fileno())
+            with open(os.path.join(tmp, STATE_FILE), "wb") as f:
+                f.write(state if isinstance(state, bytes) else dumps(state))
                 f.flush()
                 os.fsync(f.fileno())
-            _fsync_file(scene)
             files = {fn: dict(size=os.path.getsize(os.path.join(tmp, fn)), sha256=_sha256(os.path.join(tmp, fn)))
                      for fn in (SCENE_FILE, STATE_FILE)}
             full = dict(meta, schema_version=SCHEMA_VERSION, scenario=self.scenario, state_id=self.state_id,
@@ -569,6 +577,12 @@ def save_scene(path: str):
     """``O.save`` of the current scene (the run is paused between two steps)."""
     import yade
     yade.wrapper.Omega().save(path)
+
+
+def scene_bytes() -> bytes:
+    """The current scene as ``O.save`` would write it (binary archive), in memory."""
+    import yade
+    return yade.wrapper.Omega().sceneToString()
 
 
 def load_scene(path: str):

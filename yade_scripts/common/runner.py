@@ -187,7 +187,12 @@ class RunContext:
         self._phase_done = False     # set by tick: the running phase has ended
         self._held = None            # (step, steppers) held off after a load (checkpoint.hold_timesteppers)
         self._energy_offsets = []    # per Mindlin law: its (unsaved) energy sums at the last load
-        self.checkpoint_stats = dict(written=0, write_wall_s=0.0, write_cpu_s=0.0, last_bytes=0, max_bytes=0)
+        # phase ends are held in memory until the first checkpoint goes to disk: a run shorter
+        # than one period writes nothing (and a kill before it restarts from zero)
+        self._pending = []
+        self._on_disk = False
+        self.checkpoint_stats = dict(written=0, write_wall_s=0.0, write_cpu_s=0.0, last_bytes=0, max_bytes=0,
+                                     phase_ends_held=0, hold_wall_s=0.0, hold_cpu_s=0.0)
         self.resumes = []            # one entry per resume (or in-process reload, a test)
         self._cpu_start, self._wall_start = time.process_time(), time.time()
         self._last_checkpoint_wall = time.time()
@@ -229,6 +234,7 @@ class RunContext:
         for m in messages:
             sys.stderr.write(f"[{self.scenario}] {m}\n")
         self._resume = plan
+        self._on_disk = plan is not None
         if plan is not None:
             sys.stderr.write(f"[{self.scenario}] resuming from checkpoint {plan.point.path} (phase "
                              f"{plan.point.phase_name!r}, t = {plan.meta.get('time_s', float('nan')):.6g} s, "
@@ -274,8 +280,9 @@ class RunContext:
                 and time.time() - self._last_checkpoint_wall >= self.checkpoint_period_s)
 
     def _write_checkpoint(self, kind: str):
-        """Write a checkpoint now (the loop is paused between two steps); a failed write
-        (disk full, ...) is reported and the run goes on."""
+        """Write a checkpoint now (the loop is paused between two steps).  A phase end
+        before the first checkpoint on disk is held in memory, and written with it.  A
+        failed write (disk full, ...) is reported and the run goes on."""
         if not self._writing or self.truncated:
             return
         O = yade.wrapper.Omega()
@@ -284,13 +291,37 @@ class RunContext:
         meta = dict(phase_names=names, iter=int(O.iter), time_s=float(O.time), dt_s=float(O.dt),
                     settings=self._settings_json, params=self.params.as_dict(), n_threads=int(O.numThreads),
                     git_commit=self._git_commit())
+        if kind == ckpt.END and not self._on_disk and O.iter not in self._reload_at:
+            t0, c0 = time.time(), time.process_time()
+            self._pending.append(dict(kind=kind, index=len(names) - 1, name=names[-1], state=ckpt.dumps(tree),
+                                      meta=meta, scene=ckpt.scene_bytes()))
+            st = self.checkpoint_stats
+            st["phase_ends_held"] += 1
+            st["hold_wall_s"] += time.time() - t0
+            st["hold_cpu_s"] += time.process_time() - c0
+            return
         try:
+            while self._pending:     # the phase ends held in memory go first
+                held = self._pending[0]
+                entry, size = self._store.write(held["kind"], held["index"], held["name"], held["state"],
+                                                held["meta"], scene_bytes=held["scene"])
+                self._count_write(entry, size)
+                self._pending.pop(0)
             entry, size = self._store.write(kind, len(names) - 1, names[-1], tree, meta)
         except OSError as e:
             sys.stderr.write(f"[{self.scenario}] WARNING: checkpoint not written ({e}); the run goes on\n")
             self._last_checkpoint_wall = time.time()
             return
+        self._on_disk = True
         self._store.prune()
+        self._count_write(entry, size)
+        self._last_checkpoint_wall = time.time()
+        if O.iter in self._reload_at:   # testing only: continue from the file just written
+            self._reload_at.discard(O.iter)
+            meta, state = self._store.read(entry)
+            self._restore_checkpoint(entry, meta, state, self.phase["until"], continuing=True, in_process=True)
+
+    def _count_write(self, entry, size):
         with open(os.path.join(entry.path, ckpt.META_FILE)) as f:
             written = json.load(f)
         st = self.checkpoint_stats
@@ -299,11 +330,6 @@ class RunContext:
         st["write_cpu_s"] += written["write_cpu_s"]
         st["last_bytes"] = size
         st["max_bytes"] = max(st["max_bytes"], size)
-        self._last_checkpoint_wall = time.time()
-        if O.iter in self._reload_at:   # testing only: continue from the file just written
-            self._reload_at.discard(O.iter)
-            meta, state = self._store.read(entry)
-            self._restore_checkpoint(entry, meta, state, self.phase["until"], continuing=True, in_process=True)
 
     def _git_commit(self) -> str:
         if not hasattr(self, "_commit"):
