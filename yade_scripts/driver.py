@@ -2,7 +2,7 @@
 draw and report.  Plain Python (no YADE import): jobs are separate YADE processes.
 
     /usr/bin/python3 -m yade_scripts.driver [--level L | --sweep | --study NAME]
-        [--only NAME...] [--out DIR] [-j N] [--redraw] [--force] [--dry-run] [--store-study]
+        [--only NAME...] [--out DIR] [-j N] [-t N] [--redraw] [--force] [--dry-run] [--store-study]
 
 Scenarios are the modules of ``silolib/params/`` (nothing here names one).  A level's
 runs are the rows of ``yade_scripts/tables/<scenario>.<level>.table`` (a scenario
@@ -50,6 +50,7 @@ class Job:
         self.t_start = self.t_end = None
         self.status = "waiting"
         self.estimate_s, self.estimate_source = None, "not measured"
+        self.threads = 1   # YADE threads of the job (--threads)
 
     @property
     def name(self):
@@ -183,20 +184,27 @@ def start_order(jobs):
     return sorted(jobs, key=lambda j: (j.estimate_s is not None, -(j.estimate_s or 0.0)))
 
 
+def job_command(job):
+    """The command of one job: YADE's launcher with ``--threads`` (its ``-j``: OpenMP threads
+    of this job; at 1 thread a run is deterministic, at more the contact forces are summed
+    in a thread-dependent order)."""
+    script = os.path.join(REPO, "yade_scripts", f"{job.scenario}.py")
+    return [LAUNCHER, "--threads", str(int(job.threads)), "-n", "-x", script, "--level", job.level,
+            "--out", job.out]
+
+
 def start_job(job, force):
     out = job.out
     os.makedirs(os.path.dirname(job.log), exist_ok=True)
     env = dict(os.environ, SILO_OUT=out, SILO_LEVEL=job.level, SILO_FORCE="1" if force else "0",
-               OMP_NUM_THREADS="1")
+               OMP_NUM_THREADS=str(int(job.threads)))
     if job.table:
         env["YADE_BATCH"] = f"{job.table}:{job.line}"
     else:
         env.pop("YADE_BATCH", None)
-    script = os.path.join(REPO, "yade_scripts", f"{job.scenario}.py")
     logf = open(job.log, "w")
-    job.proc = subprocess.Popen([LAUNCHER, "-n", "-x", script, "--level", job.level, "--out", out],
-                                stdout=logf, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=env, cwd=REPO)
+    job.proc = subprocess.Popen(job_command(job), stdout=logf, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env=env, cwd=REPO)
     job._logf = logf
     job.t_start = time.time()
     job.status = "running"
@@ -352,6 +360,8 @@ def main(argv=None):
     ap.add_argument("--only", nargs="+", metavar="NAME", default=None)
     ap.add_argument("--out", default=os.path.join(REPO, "results"))
     ap.add_argument("-j", type=int, default=2, dest="jobs")
+    ap.add_argument("-t", "--threads", type=int, default=1, metavar="N",
+                    help="YADE threads per job (its --threads / -j; default 1: deterministic runs)")
     ap.add_argument("--redraw", action="store_true", help="figures and report from stored files only")
     ap.add_argument("--force", action="store_true", help="rerun runs whose file is complete")
     ap.add_argument("--dry-run", action="store_true", help="list the runs and their estimated cost; run nothing")
@@ -361,6 +371,8 @@ def main(argv=None):
     out = os.path.abspath(a.out)
     if a.jobs < 1:
         ap.error("-j: must be >= 1")
+    if a.threads < 1:
+        ap.error(f"--threads: must be >= 1, got {a.threads}")
     if a.sweep and a.redraw:
         ap.error("--sweep: not with --redraw (--redraw already redraws the sweeps from stored runs)")
     if a.dry_run and a.redraw:
@@ -418,6 +430,11 @@ def main(argv=None):
               f"{sum(j.status.startswith('done') for j in jobs)} already complete; -j {a.jobs}; estimated "
               f"{sum(todo):.0f} CPU s, ~{costs.wall_time(todo, a.jobs):.0f} s wall from measured costs",
               flush=True)
+        if a.jobs * a.threads > (os.cpu_count() or 1):
+            print(f"[run_all] note: -j {a.jobs} x --threads {a.threads} = {a.jobs * a.threads} threads on "
+                  f"{os.cpu_count()} cores", flush=True)
+        for j in jobs:
+            j.threads = a.threads
         failed = run_jobs(jobs, a.jobs, a.force)
     errors = []
     if a.study:

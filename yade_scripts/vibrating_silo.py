@@ -149,7 +149,7 @@ def main():
                             allowed_below_z=0.0, grain_ids=grains)
 
     def start_vibration():
-        for e in (labelled(v.label) for v in vib):   # by label: engines held from the build are stale after a resume
+        for e in (labelled(v.label) for v in vib):   # by label: the build's engines are stale after a resume
             w = 2 * math.pi * p.frequency_Hz
             axis = int(np.argmax(np.abs(np.array(e.A))))
             wall = e.label.split("_", 1)[1]

@@ -95,9 +95,9 @@ def _parse_cli(argv):
     ap.add_argument("--max-steps", type=int, default=int(os.environ.get("SILO_MAX_STEPS", "0")),
                     help="testing only: stop the run at the end of the first phase that reaches this many "
                          "steps (no run file is written; no checkpoint is written or resumed)")
-    ap.add_argument("--checkpoint-s", default=os.environ.get("SILO_CHECKPOINT_S", str(ckpt.DEFAULT_PERIOD_S)),
-                    metavar="SECONDS", help="wall time between two checkpoints inside a phase (also one at "
-                    f"every phase end); 0 = none (default $SILO_CHECKPOINT_S, else {ckpt.DEFAULT_PERIOD_S:g})")
+    ap.add_argument("--checkpoint-s", default=None, metavar="SECONDS",
+                    help="wall time between two checkpoints inside a phase (phase ends are kept too); 0 = none "
+                         f"(default $SILO_CHECKPOINT_S, else {ckpt.DEFAULT_PERIOD_S:g})")
     return ap.parse_args(argv)
 
 
@@ -141,7 +141,11 @@ class RunContext:
             raise ValueError(f"--out: cannot create {self.run_dir}: {e.strerror}") from None
         if not os.access(self.run_dir, os.W_OK):
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
-        self.checkpoint_period_s = ckpt.period_from(args.checkpoint_s)
+        if args.checkpoint_s is not None:
+            self.checkpoint_period_s = ckpt.period_from(args.checkpoint_s, "--checkpoint-s")
+        else:
+            env_period = os.environ.get("SILO_CHECKPOINT_S", ckpt.DEFAULT_PERIOD_S)
+            self.checkpoint_period_s = ckpt.period_from(env_period, "SILO_CHECKPOINT_S")
         self._init_checkpoints(args.force)
         if io.is_complete(self.path, scenario) and not args.force:
             if self._store is not None and self._store.entries():
@@ -202,7 +206,8 @@ class RunContext:
         try:
             self._reload_at = {int(x) for x in raw.split(",") if x.strip()}
         except ValueError:
-            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: expected step numbers separated by commas, got {raw!r}") from None
+            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: expected step numbers separated by commas, "
+                             f"got {raw!r}") from None
         enabled = (self.checkpoint_period_s > 0 or self._reload_at) and not self.max_steps
         folder = ckpt.checkpoint_folder(self.out_root, self.scenario, self.params.state_id)
         self._store = ckpt.Store(folder, self.scenario, self.params.state_id) if enabled or os.path.isdir(folder) \
@@ -261,7 +266,8 @@ class RunContext:
             bound = getattr(until, "__self__", None)
             if bound is not None and not isinstance(bound, types.ModuleType):
                 owner = bound
-            elif not isinstance(until, (types.FunctionType, types.BuiltinFunctionType)) and hasattr(until, "__dict__"):
+            elif (not isinstance(until, (types.FunctionType, types.BuiltinFunctionType))
+                  and hasattr(until, "__dict__")):
                 owner = until
         O = yade.wrapper.Omega()
         run = dict(samples=self.samples,
@@ -605,7 +611,8 @@ class RunContext:
             out.append({"mindlin_shearElast": off.get("mindlin_shearElast", 0.0) + float(law.shearEnergy),
                         "mindlin_frictionDissip": off.get("mindlin_frictionDissip", 0.0)
                         + float(law.frictionDissipation),
-                        "mindlin_normDampDissip": off.get("mindlin_normDampDissip", 0.0) + float(law.normDampDissip),
+                        "mindlin_normDampDissip": off.get("mindlin_normDampDissip", 0.0)
+                        + float(law.normDampDissip),
                         "mindlin_shearDampDissip": off.get("mindlin_shearDampDissip", 0.0)
                         + float(law.shearDampDissip)})
         return out
@@ -616,9 +623,9 @@ class RunContext:
         """Write the run file atomically; ``completed`` unless a test cut the run."""
         O = yade.wrapper.Omega()
         if self._resume is not None and not self._resume.consumed:
-            raise ckpt.CheckpointError(f"checkpoint {self._resume.point.path}: the scene finished without reaching "
-                                       f"its phase {self._resume.point.phase_index} (scene script changed since "
-                                       f"the checkpoint); rerun with --force (starts from zero)")
+            raise ckpt.CheckpointError(f"checkpoint {self._resume.point.path}: the scene finished without "
+                                       f"reaching its phase {self._resume.point.phase_index} (scene script "
+                                       f"changed since the checkpoint); rerun with --force (starts from zero)")
         if self._reload_at:
             raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: step(s) {sorted(self._reload_at)} never reached")
         ts = {"time": io.Series(np.array(self.samples["time"]), "s", "simulated time")}
