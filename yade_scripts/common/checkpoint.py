@@ -56,7 +56,7 @@ META_FILE = "meta.json"
 INSIDE, END = "inside", "end"
 KEEP_INSIDE = 2               # newest checkpoints written inside phases that are kept
 DEFAULT_PERIOD_S = 600.0      # wall-clock seconds between two checkpoints inside a phase
-_NAME = re.compile(r"^(\d{6})-(inside|end)-p(\d{3})-([A-Za-z0-9_.-]+)$")
+_NAME = re.compile(r"^(\d{6})-(inside|end)-p(\d{3})-([A-Za-z0-9_-]+)$")   # no dot: "<name>.refused" is not one
 _TMP_PREFIX = ".tmp-"
 _REFUSED_SUFFIX = ".refused"
 
@@ -348,7 +348,7 @@ def _fsync_dir(path):
 
 
 def _safe_name(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "phase"
+    return re.sub(r"[^A-Za-z0-9_-]", "_", name) or "phase"
 
 
 class Store:

@@ -292,11 +292,23 @@ class RunContext:
         if not self._writing or self.truncated:
             return
         O = yade.wrapper.Omega()
+        held = self._held[1] if self._held is not None else []
+        for e in held:        # a phase that ended while a stepper is held: saved as it will be
+            e.active = True
+        try:
+            self._write_checkpoint_now(kind, O)
+        finally:
+            for e in held:
+                e.active = False
+
+    def _write_checkpoint_now(self, kind, O):
         names = [e["name"] for e in self.phase_log] + ([self.phase["name"]] if kind == ckpt.INSIDE else [])
         tree = ckpt.capture(self._state_roots(self.phase["until"]))
         meta = dict(phase_names=names, iter=int(O.iter), time_s=float(O.time), dt_s=float(O.dt),
                     settings=self._settings_json, params=self.params.as_dict(), n_threads=int(O.numThreads),
-                    git_commit=self._git_commit())
+                    git_commit=self._git_commit(), n_body_slots=len(O.bodies), n_interactions=len(O.interactions),
+                    n_real_interactions=int(O.interactions.countReal()), run_wall_s=time.time() - self.wall0,
+                    run_cpu_s=time.process_time() - self.cpu0)
         if kind == ckpt.END and not self._on_disk and O.iter not in self._reload_at:
             t0, c0 = time.time(), time.process_time()
             self._pending.append(dict(kind=kind, index=len(names) - 1, name=names[-1], state=ckpt.dumps(tree),
@@ -314,7 +326,7 @@ class RunContext:
                 self._count_write(entry, size)
                 self._pending.pop(0)
             entry, size = self._store.write(kind, len(names) - 1, names[-1], tree, meta)
-        except OSError as e:
+        except Exception as e:   # disk full, permissions, YADE's own I/O error: the run matters more
             sys.stderr.write(f"[{self.scenario}] WARNING: checkpoint not written ({e}); the run goes on\n")
             self._last_checkpoint_wall = time.time()
             return
@@ -563,6 +575,8 @@ class RunContext:
             while self.error is None:
                 self._run_until_pause(O)
                 if self._ckpt_request and self.error is None and not self._phase_done:
+                    if self._held is not None:
+                        continue          # written once the held time stepper is on again
                     self._ckpt_request = False
                     self._write_checkpoint(ckpt.INSIDE)
                     continue
