@@ -1,0 +1,174 @@
+"""What a resume changes, and what checkpoints cost (results in docs/CHECKPOINTS.md).
+
+    /usr/bin/python3 benchmarks/checkpoint_resume.py tolerance [--cases NAME ...] [--resumes K] [--store]
+    /usr/bin/python3 benchmarks/checkpoint_resume.py cost [--seconds S] [--period P]
+
+``tolerance``: for each case (one smoke row per contact law, tests/checkpoint_runs.py) an
+uninterrupted run, then K runs that each continue from one checkpoint of their own at a
+step spread over the run (written and reloaded in the same process: bit for bit what a
+killed and rerun job does from that checkpoint, tests/test_checkpoint.py).  YADE's load
+is not bitwise transparent (docs/CHECKPOINTS.md), so every resumed run ends elsewhere on
+its chaotic trajectory; the spread of its headlines (and of the numbers every discharge
+has: tests/checkpoint_runs.run_numbers) around the uninterrupted run is the resume's
+effect.  Per number: the deviations, their rms and largest value, and the
+tolerance the checkpoint test uses, max(4 rms, 1.5 x largest).  ``--store`` writes them
+to docs/checkpoint_resume.json (read by the test).
+
+``cost``: the soybean scene at the quick level's clump count (lattice fill: every clump
+in the scene from the start) run with a checkpoint every ``--period`` s for ``--seconds``
+s, then stopped; each checkpoint's meta gives its write time, size and scene size; the
+load time is measured by loading the newest one.  Prints the cost per checkpoint and
+per clump, and the fraction of a run at the default period.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+
+import numpy as np  # noqa: E402
+
+from tests import checkpoint_runs as cr  # noqa: E402
+
+STORE = os.path.join(REPO, "docs", "checkpoint_resume.json")
+FRACTIONS_OF_RUN = (0.05, 0.15, 0.3, 0.45, 0.6, 0.75, 0.85, 0.95)
+
+
+def _commit():
+    try:
+        return subprocess.run(["git", "-C", REPO, "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def tolerance(cases, k):
+    out = {}
+    stamp = dict(measured_on=time.strftime("%Y-%m-%d"), commit=_commit(), host_cores=os.cpu_count())
+    with tempfile.TemporaryDirectory(prefix="ckpt_tol_") as tmp:
+        for case in cases:
+            sc = cr.CASES[case]["scenario"]
+            ref_dir = os.path.join(tmp, case, "reference")
+            res = cr.run_row(case, ref_dir)
+            if res.returncode != 0:
+                raise SystemExit(f"{case}: reference run failed: {res.stderr[-2000:]}")
+            ref = cr.record(ref_dir, case)
+            h_ref = cr.run_numbers(ref, sc)
+            steps = cr.tick_steps(int(ref.attrs["n_steps"]), FRACTIONS_OF_RUN[:k] if k <= len(FRACTIONS_OF_RUN)
+                                  else np.linspace(0.05, 0.95, k))
+            runs = []
+            for step in steps:
+                d = os.path.join(tmp, case, f"resume_{step}")
+                res = cr.run_row(case, d, reload_at=[step])
+                if res.returncode != 0:
+                    raise SystemExit(f"{case}: run resumed at step {step} failed: {res.stderr[-2000:]}")
+                rec = cr.record(d, case)
+                r = rec.attrs["resumes"][0]
+                prefix = cr.prefix_differences(ref, rec, r["time_s"])
+                runs.append(dict(step=step, time_s=r["time_s"], phase=r["phase"],
+                                 stretched_bridges_dropped=r["stretched_bridges_dropped"],
+                                 prefix_bitwise_equal=not prefix, numbers=cr.run_numbers(rec, sc)))
+                print(f"{case}: resumed at step {step} ({r['phase']}, t = {r['time_s']:.4g} s): "
+                      + ", ".join(f"{key} {v}" for key, v in runs[-1]["numbers"].items()), flush=True)
+            heads = {}
+            for key, v0 in h_ref.items():
+                devs = [run["numbers"][key] - v0 for run in runs
+                        if v0 is not None and run["numbers"][key] is not None]
+                missing = sum(1 for run in runs if (run["numbers"][key] is None) != (v0 is None))
+                if devs:
+                    rms = float(np.sqrt(np.mean(np.square(devs))))
+                    largest = float(np.max(np.abs(devs)))
+                    tol = max(4 * rms, 1.5 * largest)
+                else:
+                    rms = largest = tol = None
+                heads[key] = dict(reference=v0, deviations=devs, rms=rms, max_abs=largest, tolerance=tol,
+                                  relative_tolerance=(tol / abs(v0)) if tol is not None and v0 else None,
+                                  undefined_in_one_run=missing)
+            out[case] = dict(scenario=sc, law=cr.CASES[case]["law"], sets=cr.CASES[case]["sets"],
+                             reference_steps=int(ref.attrs["n_steps"]), resumes=runs, numbers=heads,
+                             load_average_end=list(os.getloadavg()), **stamp)
+    return out
+
+
+def cost(seconds, period):
+    """Checkpoint cost of the soybean scene at the quick level's clump count."""
+    with tempfile.TemporaryDirectory(prefix="ckpt_cost_") as tmp:
+        env = dict(os.environ, SILO_CHECKPOINT_S=str(period))
+        cmd = ["nice", "-n", "10", cr.LAUNCHER, "-n", "-x", os.path.join(REPO, "yade_scripts", "soybean_silo.py"),
+               "--level", "quick", "--out", tmp, "--set", "fill_mode=lattice", "--set", "tube=False"]
+        log = open(os.path.join(tmp, "run.log"), "w")
+        proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log, cwd=REPO)
+        time.sleep(seconds)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        log.close()
+        metas = []
+        for m in sorted(glob.glob(os.path.join(tmp, "soybean_silo", "checkpoints", "*", "*", "meta.json"))):
+            metas.append(json.load(open(m)))
+        if not metas:
+            raise SystemExit("no checkpoint written: " + open(os.path.join(tmp, "run.log")).read()[-2000:])
+        newest = sorted(glob.glob(os.path.join(tmp, "soybean_silo", "checkpoints", "*", "*")))[-1]
+        probe = os.path.join(tmp, "load_probe.py")
+        with open(probe, "w") as f:
+            f.write("import time, yade, json, sys\nO = yade.wrapper.Omega()\nt0, c0 = time.time(), time.process_time()\n"
+                    f"O.load({os.path.join(newest, 'scene.yade')!r})\n"
+                    "print('LOAD', json.dumps(dict(wall_s=time.time() - t0, cpu_s=time.process_time() - c0, "
+                    "bodies=len(O.bodies), interactions=len(O.interactions))))\n")
+        res = subprocess.run(["nice", "-n", "10", cr.LAUNCHER, "-n", "-x", probe], capture_output=True, text=True,
+                             cwd=REPO)
+        load = json.loads([ln for ln in res.stdout.splitlines() if ln.startswith("LOAD ")][0][5:])
+    rows = [dict(kind=m["kind"], phase=m["phase_name"], step=m["iter"], bytes=sum(v["size"] for v in m["files"].values()),
+                 write_wall_s=m["write_wall_s"], write_cpu_s=m["write_cpu_s"], body_slots=m["n_body_slots"],
+                 interactions=m["n_interactions"], run_wall_s=m["run_wall_s"], run_cpu_s=m["run_cpu_s"])
+            for m in metas]
+    return dict(rows=rows, load=load, load_average=list(os.getloadavg()), host_cores=os.cpu_count())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = ap.add_subparsers(dest="what", required=True)
+    t = sub.add_parser("tolerance")
+    t.add_argument("--cases", nargs="+", default=list(cr.CASES), choices=list(cr.CASES))
+    t.add_argument("--resumes", type=int, default=len(FRACTIONS_OF_RUN))
+    t.add_argument("--store", action="store_true")
+    c = sub.add_parser("cost")
+    c.add_argument("--seconds", type=float, default=240.0)
+    c.add_argument("--period", type=float, default=30.0)
+    a = ap.parse_args(argv)
+    if a.what == "tolerance":
+        if a.resumes < 2:
+            ap.error("--resumes: must be >= 2")
+        load0 = os.getloadavg()
+        cases = tolerance(a.cases, a.resumes)
+        result = dict(note="resumed smoke runs against an uninterrupted one (benchmarks/checkpoint_resume.py "
+                           "tolerance); tolerance = max(4 rms, 1.5 x largest deviation)",
+                      load_average_start=list(load0), cases=cases)
+        print(json.dumps({c: {k: (h["reference"], h["tolerance"], h["relative_tolerance"])
+                              for k, h in v["numbers"].items()} for c, v in cases.items()}, indent=1))
+        if a.store:
+            old = json.load(open(STORE)) if os.path.exists(STORE) else {}
+            old_cases = old.get("cases", {})
+            old_cases.update(cases)
+            result["cases"] = old_cases
+            tmp = STORE + ".part"
+            with open(tmp, "w") as f:
+                json.dump(result, f, indent=1, sort_keys=True)
+            os.replace(tmp, STORE)
+            print(f"stored in {STORE}")
+    else:
+        r = cost(a.seconds, a.period)
+        print(json.dumps(r, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
