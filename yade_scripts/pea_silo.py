@@ -24,7 +24,7 @@ from silolib import materials, particles  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from silolib.geometry import slot_silo  # noqa: E402
 from yade_scripts.common import samplers  # noqa: E402
-from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list, labelled  # noqa: E402
+from yade_scripts.common.engines import Outflow, add_mesh, add_spheres, engine_list  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, main_guard, start  # noqa: E402
 from yade_scripts.common.stopping import AtRest, StopRule  # noqa: E402
 
@@ -144,8 +144,9 @@ def main():
         recorded[f"force_{name}"] = samplers.group_force(
             ids, f"contact force on the {name.replace('_', ' ')} facets (x, y, z)")
     if law == "capillary":
-        # looked up at every record: a law held from here is stale once a checkpoint is loaded
-        recorded["liquid_bridges"] = ((lambda: float(labelled("capillaryLaw").NLiqBridg)), "1",
+        # through the run context: the law (looked up at every record) restarts its count when a
+        # checkpoint is loaded
+        recorded["liquid_bridges"] = ((lambda: float(ctx.law_counter("capillaryLaw", "NLiqBridg"))), "1",
                                       "number of liquid bridges")
     ctx.add_samplers(recorded)
 

@@ -609,38 +609,223 @@ def restore_engine_timings(saved: list):
             e.execTime, e.execCount = t, n
 
 
-def reset_liquid_bridges() -> dict:
-    """Make the liquid bridges of a loaded scene safe to continue (YADE 2023.02a).
+def _closest_point_on_triangle(p, a, b, c):
+    """The point of triangle abc nearest to p (Ericson, Real-Time Collision Detection 5.1.5)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return a
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return b
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return a + ab * (d1 / (d1 - d3))
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return c
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return a + ac * (d2 / (d2 - d6))
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and (d4 - d3) >= 0 and (d5 - d6) >= 0:
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    denom = 1.0 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+def _touching_position(mover, anchor):
+    """Where the sphere ``mover`` touches ``anchor`` (a sphere or a facet) along the line
+    to its nearest point, overlapping by a millionth of its radius."""
+    from yade.wrapper import Facet
+    p = np.array(mover.state.pos)
+    r = mover.shape.radius
+    if isinstance(anchor.shape, Facet):
+        ori = anchor.state.ori
+        verts = [np.array(anchor.state.pos + ori * v) for v in anchor.shape.vertices]
+        q = _closest_point_on_triangle(p, *verts)
+        reach = r
+    else:
+        q = np.array(anchor.state.pos)
+        reach = r + anchor.shape.radius
+    d = p - q
+    dist = float(np.sqrt(d @ d))
+    return tuple(q + d * (reach * (1.0 - 1e-6) / dist))
+
+
+_VISCEL_FIELDS = ("shearForce", "normalForce", "Fn", "Fv")
+#: geometry and physics objects given back to interactions from Python.  boost.python hands a
+#: Python-held object to C++ with a deleter that releases the Python wrapper; YADE's
+#: simulation thread drops interactions without Python's lock, which aborts the interpreter
+#: if that release frees the wrapper (measured).  Kept here for the life of the process, the
+#: wrappers are never freed from that thread (a few hundred bytes per interaction of a resumed
+#: wet scene).
+_GIVEN_BACK = []
+_BRIDGE_FIELDS = ("sCrit", "liqBridgeCreated", "liqBridgeActive")
+
+
+def _phys_fields(ph):
+    """The fields of a ViscEl(Cap)Phys that the interaction loop changes."""
+    names = _VISCEL_FIELDS + (_BRIDGE_FIELDS if hasattr(ph, "liqBridgeCreated") else ())
+    return tuple((n, tuple(v) if hasattr(v, "__len__") else v) for n, v in ((n, getattr(ph, n)) for n in names))
+
+
+def reform_liquid_bridges(interaction_loop) -> dict:
+    """Give every liquid bridge of a loaded scene its effective radius back (YADE 2023.02a).
 
     ``ViscElCapPhys::R``, the effective radius of a bridge, is a plain C++ member, not a
     registered attribute: ``O.save`` does not write it and ``O.load`` leaves it
     uninitialised (whatever the heap held).  ``Law2_ScGeom_ViscElCapPhys_Basic`` sets R
     only when a bridge forms (``liqBridgeCreated`` false and the grains touching) and
     derives the rupture distance ``sCrit`` and the Willett-type force from it at every
-    step, so every loaded bridge would act with a garbage radius: a large R gives a large
-    attraction (grains pulled through a facet), R = 0 a NaN rupture distance.
+    step, so every loaded bridge would act with a garbage radius (a large R: a large
+    attraction, grains pulled through a facet; R = 0: a NaN rupture distance).  R is not
+    reachable from Python.
 
-    Every loaded interaction with a bridge gets ``liqBridgeCreated = liqBridgeActive =
-    False``: a pair in contact re-forms its bridge at the next step with R recomputed
-    from the radii (the same value: radii do not change), exactly as it would have
-    continued; a pair held only by a stretched bridge (not touching) cannot re-form it
-    (YADE forms bridges on contact only) and loses it, as if it had ruptured at the
-    checkpoint.  Setting ``liqBridgeActive`` false keeps the law's bridge counter
-    (``NLiqBridg``, not saved either, restarting at 0) equal to the number of active
-    bridges.  Returns the counts: ``bridges_reformed`` (flags reset on pairs that form
-    again), ``stretched_bridges_dropped`` (bridges active at the checkpoint)."""
+    So the law itself forms each bridge again on the loaded interaction object: the
+    scene's interaction loop is called once (no step) with ``liqBridgeCreated`` false and
+    the grain moved to touch its partner; R comes out of the law's own formula with the
+    true radii.  Bodies not in the round are put in another subdomain, so the loop resets
+    their interactions untouched (``requestErase``) instead of computing them; every
+    interaction is then given back its geometry and physics objects, ``iterMadeReal``, the
+    fields the loop changed (``normal``, ``contactPoint``, ``shearForce``,
+    ``normalForce``, ``Fn``, ``Fv``, the bridge flags) and the grains their positions, bit
+    for bit; a contact the moved grain made with a third body is undone.  A round moves
+    each grain once and never moves a partner of the round.
+
+    ``liqBridgeActive`` is left false on every bridge: it only gates the law's bridge
+    counters, which are not saved either and restart at 0 (:func:`bridge_counter_offsets`
+    says what to add).  Returns ``bridges_reformed``, ``bridges_not_reformed`` (dropped:
+    they rupture at the next step; expected 0), and the loaded state the counters need:
+    ``active_at_load`` (bridges flagged active), ``active_volume_at_load`` [m^3], and the
+    law (``law``)."""
     import yade
-    from yade.wrapper import ViscElCapPhys
-    reset = active = 0
-    for inter in yade.wrapper.Omega().interactions:
-        ph = inter.phys
-        if isinstance(ph, ViscElCapPhys) and ph.liqBridgeCreated:
+    from yade import Vector3
+    from yade.wrapper import Law2_ScGeom_ViscElCapPhys_Basic, Sphere, ViscElCapPhys, ViscElPhys
+    laws = [f for f in interaction_loop.lawDispatcher.functors if isinstance(f, Law2_ScGeom_ViscElCapPhys_Basic)]
+    if not laws:
+        return dict(bridges_reformed=0, bridges_not_reformed=0)
+    O = yade.wrapper.Omega()
+    bodies = O.bodies
+    records, targets, incident = [], [], {}
+    active_n, active_v = 0, 0.0
+    load_count = {}
+    for inter in O.interactions:
+        g, ph = inter.geom, inter.phys
+        geo = (tuple(g.normal), tuple(g.contactPoint)) if g is not None else None
+        fields = _phys_fields(ph) if isinstance(ph, ViscElPhys) else None
+        if ph is not None and fields is None:
+            raise CheckpointError(f"reform_liquid_bridges: interaction {inter.id1}-{inter.id2} has a "
+                                  f"{type(ph).__name__}, whose state this function does not restore")
+        rec = [inter, g, ph, inter.iterMadeReal, geo, fields]
+        records.append(rec)
+        for x in (inter.id1, inter.id2):
+            incident.setdefault(x, []).append(rec)
+        if isinstance(ph, ViscElCapPhys):
             if ph.liqBridgeActive:
-                active += 1
-            ph.liqBridgeCreated = False
-            ph.liqBridgeActive = False
-            reset += 1
-    return dict(bridges_reformed=reset - active, stretched_bridges_dropped=active)
+                active_n += 1
+                active_v += ph.Vb
+            if ph.liqBridgeCreated:
+                a, b = inter.id1, inter.id2
+                choices = [x for x in (a, b) if isinstance(bodies[x].shape, Sphere)]
+                # move the grain that has moved least so far (fewer rounds)
+                mover = min(choices, key=lambda x: load_count.get(x, 0))
+                load_count[mover] = load_count.get(mover, 0) + 1
+                targets.append((rec, mover, b if mover == a else a))
+    info = dict(bridges_reformed=0, bridges_not_reformed=0, active_at_load=active_n,
+                active_volume_at_load=active_v)
+    if not targets:
+        return info
+    subdomains = {b.id: b.subdomain for b in bodies if b is not None}
+    outside = max(subdomains.values(), default=0) + 1
+    reformed = failed = rounds = 0
+    t0 = time.time()
+    try:
+        for b in bodies:
+            if b is not None:
+                b.subdomain = outside
+        remaining = targets
+        while remaining:
+            chosen, movers, anchors, rest = [], set(), set(), []
+            for t in remaining:
+                _, m, a = t
+                if m in movers or m in anchors or a in movers:
+                    rest.append(t)
+                else:
+                    chosen.append(t)
+                    movers.add(m)
+                    anchors.add(a)
+            members = movers | anchors
+            positions = {m: tuple(bodies[m].state.pos) for m in movers}
+            for rec, m, a in chosen:
+                rec[2].liqBridgeCreated = rec[2].liqBridgeActive = False
+            for x in members:
+                bodies[x].subdomain = subdomains[x]
+            for rec, m, a in chosen:
+                bodies[m].state.pos = _touching_position(bodies[m], bodies[a])
+            interaction_loop()
+            for m, pos in positions.items():
+                bodies[m].state.pos = pos
+            for x in members:
+                bodies[x].subdomain = outside
+            for rec, m, a in chosen:     # the law's verdict, kept: formed again (R set) or not; never active
+                ok = bool(rec[2].liqBridgeCreated)
+                rec[5] = tuple((n, ok if n == "liqBridgeCreated" else False if n == "liqBridgeActive" else v)
+                               for n, v in rec[5])
+                reformed += ok
+                failed += not ok
+            touched = {id(r): r for x in members for r in incident.get(x, ())}
+            for rec in records:       # objects and iterMadeReal back where the loop reset or made them
+                inter, g, ph, made, geo, fields = rec
+                if g is None:
+                    if inter.geom is not None:     # a contact the moved grain made: undone
+                        inter.geom = None
+                        inter.phys = None
+                elif inter.geom is None:
+                    inter.geom, inter.phys = g, ph
+                    _GIVEN_BACK.append((g, ph))
+                inter.iterMadeReal = made
+            for rec in touched.values():   # fields back where the loop computed
+                inter, g, ph, made, geo, fields = rec
+                if geo is not None:
+                    g.normal, g.contactPoint = geo
+                if fields is not None:
+                    for n, v in fields:
+                        setattr(ph, n, v)
+            if not chosen:
+                raise RuntimeError("reform_liquid_bridges: no bridge could be scheduled")
+            rounds += 1
+            remaining = rest
+    finally:
+        for i, sd in subdomains.items():
+            bodies[i].subdomain = sd
+    # the forces the loop added (it ran outside a step) would be added to the next step's: the
+    # next ForceResetter does not clear what an explicit loop call left, so take them back exactly
+    forces = O.forces
+    for b in bodies:
+        if b is None:
+            continue
+        f, t = forces.f(b.id), forces.t(b.id)
+        if f != Vector3.Zero or t != Vector3.Zero:
+            forces.addF(b.id, -f)
+            forces.addT(b.id, -t)
+    info.update(bridges_reformed=reformed, bridges_not_reformed=failed, reform_rounds=rounds,
+                reform_wall_s=time.time() - t0)
+    return info
+
+
+def bridge_counter_offsets(saved_counts: dict, info: dict, law) -> dict:
+    """What to add to a reloaded capillary law's ``NLiqBridg`` and ``VLiqBridg`` (not
+    saved: they restart at 0, and :func:`reform_liquid_bridges` leaves every bridge not
+    active) so that they go on as in the run that was not interrupted.  At the next step
+    that run keeps its active bridges as they are and the reloaded one counts every
+    stretched bridge again, so the offset is the count at the checkpoint minus the bridges
+    active then, minus what the reforming passes left in the counter."""
+    return {"NLiqBridg": saved_counts.get("NLiqBridg", 0) - info.get("active_at_load", 0) - int(law.NLiqBridg),
+            "VLiqBridg": saved_counts.get("VLiqBridg", 0.0) - info.get("active_volume_at_load", 0.0)
+            - float(law.VLiqBridg)}
 
 
 def hold_timesteppers() -> tuple:

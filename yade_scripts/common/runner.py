@@ -191,6 +191,7 @@ class RunContext:
         self._phase_done = False     # set by tick: the running phase has ended
         self._held = None            # (step, steppers) held off after a load (checkpoint.hold_timesteppers)
         self._energy_offsets = []    # per Mindlin law: its (unsaved) energy sums at the last load
+        self._counter_offsets = {}   # {law label: {counter: value}} added to a capillary law's bridge counters
         # phase ends are held in memory until the first checkpoint goes to disk: a run shorter
         # than one period writes nothing (and a kill before it restarts from zero)
         self._pending = []
@@ -274,7 +275,8 @@ class RunContext:
                    phase=None if self.phase is None else {k: v for k, v in self.phase.items() if k != "until"},
                    phase_log=self.phase_log, particle_steps=self.particle_steps, n_particles=self._n_particles,
                    last_iter=self._last_iter, next_record=self._next_record, poured_mass=self.poured_mass,
-                   energy_totals=self._mindlin_sums(), engine_timings=ckpt.engine_timings(),
+                   energy_totals=self._mindlin_sums(), law_counters=self._bridge_counters(),
+                   engine_timings=ckpt.engine_timings(),
                    cpu_s=time.process_time() - self.cpu0, wall_s=time.time() - self.wall0,
                    checkpoint_stats=self.checkpoint_stats, resumes=self.resumes, iter=int(O.iter))
         return dict(run=run, outflow=self.outflow, guard=self.guard, until=owner, kept=self._kept)
@@ -401,12 +403,20 @@ class RunContext:
         self._last_iter, self._next_record = run["last_iter"], run["next_record"]
         self.poured_mass = run["poured_mass"]
         self._energy_offsets = run["energy_totals"]   # the loaded laws' sums restart at zero
+        self._counter_offsets = {k: dict(v) for k, v in run["law_counters"].items()}   # the same for the counters
         self.checkpoint_stats, self.resumes = run["checkpoint_stats"], run["resumes"]
         ckpt.restore_engine_timings(run["engine_timings"])
         self.energy_laws = _mindlin_laws() if O.trackEnergy else []
         if not continuing:
             return
-        bridges = ckpt.reset_liquid_bridges()
+        bridges = {}
+        for loop in (e for e in O.engines if isinstance(e, yade.wrapper.InteractionLoop)):
+            info = ckpt.reform_liquid_bridges(loop)
+            bridges = {k: bridges.get(k, 0) + info.get(k, 0)
+                       for k in ("bridges_reformed", "bridges_not_reformed", "reform_rounds", "reform_wall_s")}
+            for law in _capillary_laws(loop):
+                self._counter_offsets[law.label] = ckpt.bridge_counter_offsets(
+                    run["law_counters"].get(law.label, {}), info, law)
         at, held = ckpt.hold_timesteppers()
         self._held = (at, held) if held else None
         self.cpu0 = time.process_time() - run["cpu_s"]
@@ -423,8 +433,10 @@ class RunContext:
         if not in_process:
             sys.stderr.write(f"[{self.scenario}] resumed at t = {O.time:.6g} s (step {O.iter}) in phase "
                              f"{entry.phase_name!r} after {time.time() - self._wall_start:.1f} s of replay"
-                             + (f"; {bridges['stretched_bridges_dropped']} stretched liquid bridges dropped"
-                                if bridges["stretched_bridges_dropped"] else "") + "\n")
+                             + (f"; {bridges['bridges_reformed']} liquid bridges formed again"
+                                if bridges.get("bridges_reformed") else "")
+                             + (f", {bridges['bridges_not_reformed']} could not be (dropped)"
+                                if bridges.get("bridges_not_reformed") else "") + "\n")
             sys.stderr.flush()
 
     def _run_until_pause(self, O):
@@ -614,6 +626,22 @@ class RunContext:
                 out[key] = out.get(key, 0.0) + value
         if self.energy_laws:
             out["balance_residual"] = float(sum(out.values()))
+        return out
+
+    def law_counter(self, label: str, name: str) -> float:
+        """A counter of the law labelled ``label`` (a capillary law's ``NLiqBridg``,
+        ``VLiqBridg``) as if the run had never been reloaded (YADE does not save them)."""
+        from yade_scripts.common.engines import labelled
+        return getattr(labelled(label), name) + self._counter_offsets.get(label, {}).get(name, 0)
+
+    def _bridge_counters(self) -> dict:
+        """{label: {counter: value as law_counter gives it}} of the scene's capillary laws."""
+        O = yade.wrapper.Omega()
+        out = {}
+        for loop in (e for e in O.engines if isinstance(e, yade.wrapper.InteractionLoop)):
+            for law in _capillary_laws(loop):
+                off = self._counter_offsets.get(law.label, {})
+                out[law.label] = {n: getattr(law, n) + off.get(n, 0) for n in ("NLiqBridg", "VLiqBridg")}
         return out
 
     def _mindlin_sums(self) -> list:
@@ -834,6 +862,11 @@ def check_grain_balance(bal: dict, outflow, scenario: str):
             + "; no run file written")
     sys.stderr.write(f"[{scenario}] WARNING: grain balance does not close (more grains accounted for "
                      f"than registered as created: grains added without Outflow.add?): {bal}\n")
+
+
+def _capillary_laws(loop):
+    from yade.wrapper import Law2_ScGeom_ViscElCapPhys_Basic
+    return [f for f in loop.lawDispatcher.functors if isinstance(f, Law2_ScGeom_ViscElCapPhys_Basic)]
 
 
 def _mindlin_laws():
