@@ -14,11 +14,11 @@ effect.  Per number: the deviations, their rms and largest value, and the
 tolerance the checkpoint test uses, max(4 rms, 1.5 x largest).  ``--store`` writes them
 to docs/checkpoint_resume.json (read by the test).
 
-``cost``: the soybean scene at the quick level's clump count (lattice fill: every clump
-in the scene from the start) run with a checkpoint every ``--period`` s for ``--seconds``
-s, then stopped; each checkpoint's meta gives its write time, size and scene size; the
-load time is measured by loading the newest one.  Prints the cost per checkpoint and
-per clump, and the fraction of a run at the default period.
+``cost``: the soybean scene (``--level``, ``--set``) run with a checkpoint every
+``--period`` s until it ends or ``--seconds`` pass; each checkpoint's meta gives its
+write time, size and scene size (the pour fills the scene: a range of sizes in one run);
+the load time is measured on the newest checkpoint left on disk.  Prints the rows as
+JSON (docs/CHECKPOINTS.md turns them into the cost per clump and per run).
 """
 from __future__ import annotations
 
@@ -75,7 +75,8 @@ def tolerance(cases, k):
                 r = rec.attrs["resumes"][0]
                 prefix = cr.prefix_differences(ref, rec, r["time_s"])
                 runs.append(dict(step=step, time_s=r["time_s"], phase=r["phase"],
-                                 stretched_bridges_dropped=r["stretched_bridges_dropped"],
+                                 bridges_reformed=r.get("bridges_reformed", 0),
+                                 bridges_not_reformed=r.get("bridges_not_reformed", 0),
                                  prefix_bitwise_equal=not prefix, numbers=cr.run_numbers(rec, sc)))
                 print(f"{case}: resumed at step {step} ({r['phase']}, t = {r['time_s']:.4g} s): "
                       + ", ".join(f"{key} {v}" for key, v in runs[-1]["numbers"].items()), flush=True)
@@ -99,38 +100,58 @@ def tolerance(cases, k):
     return out
 
 
-def cost(seconds, period):
-    """Checkpoint cost of the soybean scene at the quick level's clump count."""
+def cost(level, sets, seconds, period):
+    """Run the soybean row (``level``, ``--set`` items ``sets``) with a checkpoint every
+    ``period`` s until it ends or ``seconds`` pass (then SIGKILL), reading each
+    checkpoint's meta as it appears (write time and size, scene size); then time the load
+    of the newest checkpoint left on disk (none when the run completed: its checkpoints
+    are deleted)."""
     with tempfile.TemporaryDirectory(prefix="ckpt_cost_") as tmp:
         env = dict(os.environ, SILO_CHECKPOINT_S=str(period))
+        env.pop("SILO_CHECKPOINT_RELOAD_AT", None)
         cmd = ["nice", "-n", "10", cr.LAUNCHER, "-n", "-x", os.path.join(REPO, "yade_scripts", "soybean_silo.py"),
-               "--level", "quick", "--out", tmp, "--set", "fill_mode=lattice", "--set", "tube=False"]
-        log = open(os.path.join(tmp, "run.log"), "w")
+               "--level", level, "--out", tmp] + [x for item in sets for x in ("--set", item)]
+        log_path = os.path.join(tmp, "run.log")
+        log = open(log_path, "w")
         proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log, cwd=REPO)
-        time.sleep(seconds)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
+        metas, t0 = {}, time.time()
+        pattern = os.path.join(tmp, "soybean_silo", "checkpoints", "*", "*", "meta.json")
+        while proc.poll() is None and time.time() - t0 < seconds:
+            for m in glob.glob(pattern):
+                if m not in metas:
+                    try:
+                        metas[m] = json.load(open(m))
+                    except (OSError, ValueError):
+                        pass
+            time.sleep(0.25)
+        completed = proc.poll() == 0
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
         log.close()
-        metas = []
-        for m in sorted(glob.glob(os.path.join(tmp, "soybean_silo", "checkpoints", "*", "*", "meta.json"))):
-            metas.append(json.load(open(m)))
+        load = None
+        left = sorted(glob.glob(os.path.join(tmp, "soybean_silo", "checkpoints", "*", "0*")))
+        if left:
+            probe = os.path.join(tmp, "load_probe.py")
+            with open(probe, "w") as f:
+                f.write("import time, json, yade\nO = yade.wrapper.Omega()\nt0, c0 = time.time(), time.process_time()\n"
+                        f"O.load({os.path.join(left[-1], 'scene.yade')!r})\n"
+                        "print('LOAD ' + json.dumps(dict(wall_s=time.time() - t0, cpu_s=time.process_time() - c0, "
+                        "body_slots=len(O.bodies), interactions=len(O.interactions))))\n")
+            res = subprocess.run(["nice", "-n", "10", cr.LAUNCHER, "-n", "-x", probe], capture_output=True,
+                                 text=True, cwd=REPO)
+            lines = [ln for ln in res.stdout.splitlines() if ln.startswith("LOAD ")]
+            load = json.loads(lines[0][5:]) if lines else dict(error=res.stderr[-500:])
+            load["bytes"] = sum(os.path.getsize(os.path.join(left[-1], fn)) for fn in os.listdir(left[-1]))
         if not metas:
-            raise SystemExit("no checkpoint written: " + open(os.path.join(tmp, "run.log")).read()[-2000:])
-        newest = sorted(glob.glob(os.path.join(tmp, "soybean_silo", "checkpoints", "*", "*")))[-1]
-        probe = os.path.join(tmp, "load_probe.py")
-        with open(probe, "w") as f:
-            f.write("import time, yade, json, sys\nO = yade.wrapper.Omega()\nt0, c0 = time.time(), time.process_time()\n"
-                    f"O.load({os.path.join(newest, 'scene.yade')!r})\n"
-                    "print('LOAD', json.dumps(dict(wall_s=time.time() - t0, cpu_s=time.process_time() - c0, "
-                    "bodies=len(O.bodies), interactions=len(O.interactions))))\n")
-        res = subprocess.run(["nice", "-n", "10", cr.LAUNCHER, "-n", "-x", probe], capture_output=True, text=True,
-                             cwd=REPO)
-        load = json.loads([ln for ln in res.stdout.splitlines() if ln.startswith("LOAD ")][0][5:])
-    rows = [dict(kind=m["kind"], phase=m["phase_name"], step=m["iter"], bytes=sum(v["size"] for v in m["files"].values()),
-                 write_wall_s=m["write_wall_s"], write_cpu_s=m["write_cpu_s"], body_slots=m["n_body_slots"],
-                 interactions=m["n_interactions"], run_wall_s=m["run_wall_s"], run_cpu_s=m["run_cpu_s"])
-            for m in metas]
-    return dict(rows=rows, load=load, load_average=list(os.getloadavg()), host_cores=os.cpu_count())
+            raise SystemExit("no checkpoint written: " + open(log_path).read()[-2000:])
+    rows = [dict(kind=m["kind"], phase=m["phase_name"], step=m["iter"],
+                 bytes=sum(v["size"] for v in m["files"].values()), write_wall_s=m["write_wall_s"],
+                 write_cpu_s=m["write_cpu_s"], body_slots=m["n_body_slots"], interactions=m["n_interactions"],
+                 real_interactions=m["n_real_interactions"], run_wall_s=m["run_wall_s"], run_cpu_s=m["run_cpu_s"])
+            for _, m in sorted(metas.items())]
+    return dict(level=level, sets=list(sets), period_s=period, completed=completed, rows=rows, load=load,
+                load_average=list(os.getloadavg()), host_cores=os.cpu_count())
 
 
 def main(argv=None):
@@ -141,8 +162,10 @@ def main(argv=None):
     t.add_argument("--resumes", type=int, default=len(FRACTIONS_OF_RUN))
     t.add_argument("--store", action="store_true")
     c = sub.add_parser("cost")
-    c.add_argument("--seconds", type=float, default=240.0)
-    c.add_argument("--period", type=float, default=30.0)
+    c.add_argument("--level", default="smoke")
+    c.add_argument("--set", action="append", default=[], dest="sets", metavar="NAME=VALUE")
+    c.add_argument("--seconds", type=float, default=600.0)
+    c.add_argument("--period", type=float, default=2.0)
     a = ap.parse_args(argv)
     if a.what == "tolerance":
         if a.resumes < 2:
@@ -165,7 +188,7 @@ def main(argv=None):
             os.replace(tmp, STORE)
             print(f"stored in {STORE}")
     else:
-        r = cost(a.seconds, a.period)
+        r = cost(a.level, a.sets, a.seconds, a.period)
         print(json.dumps(r, indent=1))
     return 0
 

@@ -33,6 +33,7 @@ CASES = {
 #: attributes that are costs or bookkeeping of the run, not its physics: not compared
 COST_ATTRS = {"cpu_time_s", "wall_time_s", "particle_steps_per_s", "engine_time_s", "python_hook_time_fraction",
               "load_average_start", "load_average_end", "checkpoints", "resumes", "checkpoint_period_s",
+              "checkpoint_period_used_s",
               "host_cores"}
 
 

@@ -288,14 +288,28 @@ def test_resumed_run_headlines_within_the_measured_tolerance(killed_and_resumed,
             f"{r['case']} {key}: resumed {v:.6g}, uninterrupted {ref[key]:.6g}, tolerance {m['tolerance']:.3g}"
 
 
-def test_liquid_bridges_of_a_resumed_wet_run_are_rebuilt(killed_and_resumed):
+def test_liquid_bridges_of_a_resumed_wet_run_are_formed_again(killed_and_resumed):
     r = killed_and_resumed
     if r["case"] != "capillary_pea":
         pytest.skip("dry row")
     for x in r["resumed"].attrs["resumes"]:
-        assert x["bridges_reformed"] > 0   # the loaded bridges had their radius recomputed by the law
+        assert x["bridges_reformed"] > 100 and x["bridges_not_reformed"] == 0
     lb = cr._array(r["resumed"].time_series["liquid_bridges"])
     assert np.all(lb >= 0)                 # the bridge count is not off by the bridges of the file
+
+
+def test_reloaded_wet_scene_goes_on_bit_for_bit_with_its_bridges_formed_again():
+    # a facet and three grains: nothing else of YADE's reload (collider, contact order) acts
+    # there, so the reloaded scene must continue exactly as the one that went on, stretched
+    # bridges included; without the reform the radius of every loaded bridge is garbage
+    script = os.path.join(REPO, "tests", "yade_capillary_reload.py")
+    res = subprocess.run([cr.LAUNCHER, "-n", "-x", script], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = [json.loads(ln[7:]) for ln in res.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert len(rows) == 5 and sum(r["stretched"] for r in rows) >= 4   # stretched bridges were saved
+    for r in rows:
+        assert r["not_reformed"] == 0 and r["reformed"] == r["stretched"] + r["touching"], r
+        assert r["same_bodies"] and r["same_counter"], r
 
 
 def test_checkpoints_are_deleted_with_a_complete_run_and_a_rerun_skips(killed_and_resumed):

@@ -56,6 +56,9 @@ META_FILE = "meta.json"
 INSIDE, END = "inside", "end"
 KEEP_INSIDE = 2               # newest checkpoints written inside phases that are kept
 DEFAULT_PERIOD_S = 600.0      # wall-clock seconds between two checkpoints inside a phase
+#: at the default period, the period is at least this many times the last write's wall time
+#: (checkpoints cost at most 1/COST_FACTOR = 2 % of the run's wall time, whatever the scene size)
+COST_FACTOR = 50.0
 _NAME = re.compile(r"^(\d{6})-(inside|end)-p(\d{3})-([A-Za-z0-9_-]+)$")   # no dot: "<name>.refused" is not one
 _TMP_PREFIX = ".tmp-"
 _REFUSED_SUFFIX = ".refused"

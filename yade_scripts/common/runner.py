@@ -141,6 +141,9 @@ class RunContext:
             raise ValueError(f"--out: cannot create {self.run_dir}: {e.strerror}") from None
         if not os.access(self.run_dir, os.W_OK):
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
+        # the default period grows with the write time (checkpoint.COST_FACTOR); a period asked
+        # for (option or environment) is kept as it is
+        self._period_is_default = args.checkpoint_s is None and "SILO_CHECKPOINT_S" not in os.environ
         if args.checkpoint_s is not None:
             self.checkpoint_period_s = ckpt.period_from(args.checkpoint_s, "--checkpoint-s")
         else:
@@ -285,7 +288,16 @@ class RunContext:
         if O.iter + 1 in self._reload_at:
             return True
         return (self._writing and self.checkpoint_period_s > 0
-                and time.time() - self._last_checkpoint_wall >= self.checkpoint_period_s)
+                and time.time() - self._last_checkpoint_wall >= self.effective_period_s())
+
+    def effective_period_s(self) -> float:
+        """The checkpoint period in use [s]: the asked one, or at the default at least
+        COST_FACTOR times the wall time of the last write (a large scene is checkpointed
+        less often, so that checkpoints stay below 2 % of the run)."""
+        if not self._period_is_default:
+            return self.checkpoint_period_s
+        last = self.checkpoint_stats.get("last_write_wall_s", 0.0)
+        return max(self.checkpoint_period_s, ckpt.COST_FACTOR * last)
 
     def _write_checkpoint(self, kind: str):
         """Write a checkpoint now (the loop is paused between two steps).  A phase end
@@ -350,6 +362,7 @@ class RunContext:
         st["write_cpu_s"] += written["write_cpu_s"]
         st["last_bytes"] = size
         st["max_bytes"] = max(st["max_bytes"], size)
+        st["last_write_wall_s"] = written["write_wall_s"]
 
     def _git_commit(self) -> str:
         if not hasattr(self, "_commit"):
@@ -681,7 +694,9 @@ class RunContext:
                          particle_steps_per_s=self.particle_steps / max(cpu, 1e-9),
                          n_steps=int(O.iter), timestep_s=float(O.dt), n_threads=int(O.numThreads),
                          phases=self.phase_log, host_cores=os.cpu_count(),
-                         checkpoint_period_s=self.checkpoint_period_s, checkpoints=dict(self.checkpoint_stats),
+                         checkpoint_period_s=self.checkpoint_period_s,
+                         checkpoint_period_used_s=self.effective_period_s(),
+                         checkpoints=dict(self.checkpoint_stats),
                          resumes=self.resumes)
         all_attrs.update(engine_times(O))
         if O.trackEnergy:
