@@ -134,7 +134,8 @@ def cost(level, sets, seconds, period):
         if left:
             probe = os.path.join(tmp, "load_probe.py")
             with open(probe, "w") as f:
-                f.write("import time, json, yade\nO = yade.wrapper.Omega()\nt0, c0 = time.time(), time.process_time()\n"
+                f.write("import time, json, yade\nO = yade.wrapper.Omega()\n"
+                        "t0, c0 = time.time(), time.process_time()\n"
                         f"O.load({os.path.join(left[-1], 'scene.yade')!r})\n"
                         "print('LOAD ' + json.dumps(dict(wall_s=time.time() - t0, cpu_s=time.process_time() - c0, "
                         "body_slots=len(O.bodies), interactions=len(O.interactions))))\n")

@@ -348,13 +348,13 @@ def test_a_run_shorter_than_the_period_writes_nothing(tmp_path):
 
 
 def test_damaged_newest_checkpoint_falls_back_to_the_previous_one(tmp_path):
-    cr.kill_after(CASE, tmp_path, period_s=0.5, n=3, phase="discharge")
+    cr.kill_after(CASE, tmp_path, period_s=0.3, n=2, phase="discharge")
     inside = cr.checkpoints(tmp_path, CASE)
     newest, previous = inside[-1], inside[-2]
     scene = os.path.join(newest, ckpt.SCENE_FILE)
     data = open(scene, "rb").read()
     open(scene, "wb").write(data[: len(data) // 3])
-    res = cr.run_row(CASE, tmp_path, period_s=0.5)
+    res = cr.run_row(CASE, tmp_path, period_s=0.3)
     assert res.returncode == 0, res.stderr[-2000:]
     assert f"checkpoint {newest} refused: {ckpt.SCENE_FILE} has" in res.stderr
     assert cr.record(tmp_path, CASE).attrs["resumes"][0]["checkpoint"] == os.path.basename(previous)

@@ -273,7 +273,6 @@ class RunContext:
             elif (not isinstance(until, (types.FunctionType, types.BuiltinFunctionType))
                   and hasattr(until, "__dict__")):
                 owner = until
-        O = yade.wrapper.Omega()
         run = dict(samples=self.samples,
                    phase=None if self.phase is None else {k: v for k, v in self.phase.items() if k != "until"},
                    phase_log=self.phase_log, particle_steps=self.particle_steps, n_particles=self._n_particles,
@@ -281,7 +280,7 @@ class RunContext:
                    energy_totals=self._mindlin_sums(), law_counters=self._bridge_counters(),
                    engine_timings=ckpt.engine_timings(),
                    cpu_s=time.process_time() - self.cpu0, wall_s=time.time() - self.wall0,
-                   checkpoint_stats=self.checkpoint_stats, resumes=self.resumes, iter=int(O.iter))
+                   checkpoint_stats=self.checkpoint_stats, resumes=self.resumes)
         return dict(run=run, outflow=self.outflow, guard=self.guard, until=owner, kept=self._kept)
 
     def _checkpoint_due(self, O) -> bool:
@@ -432,6 +431,8 @@ class RunContext:
                     run["law_counters"].get(law.label, {}), info, law)
         at, held = ckpt.hold_timesteppers()
         self._held = (at, held) if held else None
+        if self.phase is not None:   # the progress line's rate counts from here
+            self.phase.update(wall0=time.time(), iter0=O.iter)
         self.cpu0 = time.process_time() - run["cpu_s"]
         self.wall0 = time.time() - run["wall_s"]
         st = self.checkpoint_stats      # the checkpoint read here was written after its state was taken
