@@ -199,8 +199,10 @@ def main(ctx):
         lambda: group_force([i for i in walls["outlet_lid"] if O.bodies[i] is not None]), "N",
         "contact force on the outlet lid / sliding gate facets (x, y, z; 0 once removed)")
     if law == "capillary":
-        capillary_law = labelled("capillaryLaw")
-        recorded["liquid_bridges"] = ((lambda: float(capillary_law.NLiqBridg)), "1", "number of liquid bridges")
+        # through the run context: the law (looked up at every record) restarts its count when a
+        # checkpoint is loaded
+        recorded["liquid_bridges"] = ((lambda: float(ctx.law_counter("capillaryLaw", "NLiqBridg"))), "1",
+                                      "number of liquid bridges")
     ctx.add_samplers(recorded)
 
     # ---- filling and settling ----------------------------------------------------------
@@ -237,19 +239,19 @@ def main(ctx):
         for i in lid:
             if O.bodies[i] is not None:
                 O.bodies.erase(i)
-        gate.dead = True
+        labelled("gate").dead = True   # by label: the build's engines are stale after a resume
 
     outflow.counting = True
     t_open = O.time
     if p.gate == "instant":
         erase_lid()
     else:
-        gate.dead = False
+        labelled("gate").dead = False
         t_clear = t_open + p.gate_travel_time_s
 
         def gate_clear():
             # the lid's left edge has passed the slot's right edge: the outlet is fully open
-            if not gate.dead and O.time >= t_clear:
+            if not labelled("gate").dead and O.time >= t_clear:
                 erase_lid()
         ctx.add_tick_hook(gate_clear)
     window = float(run.get("blocked_window_s", BLOCKED_WINDOW_S))

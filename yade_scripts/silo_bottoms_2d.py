@@ -167,8 +167,8 @@ def main(ctx):
     O.engines = engine_list("linear", gravity=(0, 0, -GRAVITY), damping=p.fill_damping,
                             hook_period=HOOK_PERIOD,
                             friction_pairs={(gid, gid): p.friction_grain, (gid, wid): p.friction_wall})
-    newton = labelled("newton")
     force_sum = dict(f=np.zeros(len(segments)), n=0)
+    ctx.keep_state(force_sum=force_sum)   # filled by a tick hook: saved with the checkpoints
 
     def segment_normal_force_now():
         out = np.zeros(len(segments))
@@ -248,12 +248,13 @@ def main(ctx):
     t_fall = math.sqrt(2 * COMPACTION * float(centres[:, 2].max()) / GRAVITY)
     ctx.run_phase("settle", duration_s=run["settle_time_s"], min_duration_s=0.15 + t_fall,
                   until=AtRest(SETTLED_KE_PER_GRAIN, n_g))
-    newton.damping = 0.0
+    labelled("newton").damping = 0.0   # by label: an engine held across a phase is stale after a resume
     # the discharge's dashpots (over-damped when max_damping_ratio > 1) replace the
     # settling's on the materials and on every contact of the settled bed, with the step
     # their damped critical step allows (p.discharge_timestep(); the relax phase lets the
     # bed adjust to them before the outlets open)
-    n_switched = raise_damping(p, grain_mat, wall_mat, wid) if p.damping_switch else 0
+    # materials by id: the Python objects of the build are stale after a resume (O.load)
+    n_switched = raise_damping(p, O.materials[gid], O.materials[wid], wid) if p.damping_switch else 0
     O.dt = p.discharge_timestep()
     ctx.run_phase("relax", duration_s=0.05)
 
@@ -322,6 +323,8 @@ def main(ctx):
     # at rest stays at rest.
     stop = StopRule(outflow, emptied_fraction=1.0, blocked_window_s=no_flow_stop,
                     at_rest=AtRest(JAM_KE_PER_GRAIN, after_no_exit_s=arch_window, name=rest_kind))
+    ctx.keep_state(snaps=snaps, snap_times=snap_times, arch_snaps=arch_snaps, last_exit=last_exit, armed=armed,
+                   seen_exits=seen_exits, stop=stop)   # changed by discharge_step: saved with the checkpoints
 
     def discharge_step():
         if snap_times and O.time >= snap_times[0]:

@@ -444,6 +444,9 @@ def main(ctx):
         samplers_["tube_contents"] = (lambda: float(len(in_tube_ids())), "1", "clumps whose centre is inside the tube")
     ctx.add_samplers(samplers_)
 
+    # changed while phases run (pour, snapshots, RNG of the placements): saved with the checkpoints
+    ctx.keep_state(rng=rng, grains=grains, member_ids=member_ids, snaps=snaps, pour=pour)
+
     # ---- filling: pour (then settle), or the heap-shaped lattice falls and settles -----------
     fill_complete = True
     if pouring:

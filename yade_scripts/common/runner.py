@@ -19,17 +19,28 @@ Order of use in a scenario script (sections as in a Dedalus example)::
 
 The fields a scene sets or reads are declared (and documented) in
 :meth:`RunContext.__init__`.
+
+Checkpoints (:mod:`yade_scripts.common.checkpoint`, docs/CHECKPOINTS.md): the phase loop
+writes one every ``--checkpoint-s`` of wall time inside a phase and one at every phase
+end; a rerun of the same state_id replays the script, each completed phase's
+``run_phase`` call restoring the state its phase ended with, and continues inside the
+interrupted phase.  State a scene changes while phases run and that is not a run-context
+field (closures' dicts and lists, RNGs, stop rules not given as ``until``) is registered
+with ``ctx.keep_state(name=obj)``; engines are looked up by label after a phase (a Python
+reference to an engine is stale once a checkpoint is loaded).
 """
 from __future__ import annotations
 
 import __main__
 import argparse
 import math
+import json
 import os
 import platform
 import subprocess
 import sys
 import time
+import types
 
 import numpy as np
 import yade
@@ -39,6 +50,7 @@ from analysis import io
 from yade_scripts.common import vtk
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
+from yade_scripts.common import checkpoint as ckpt
 from yade_scripts.common.engines import bodies_in_scene
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -86,7 +98,10 @@ def _parse_cli(argv):
                     help="rerun even if the run file is complete")
     ap.add_argument("--max-steps", type=int, default=int(os.environ.get("SILO_MAX_STEPS", "0")),
                     help="testing only: stop the run at the end of the first phase that reaches this many "
-                         "steps (no run file is written)")
+                         "steps (no run file is written; no checkpoint is written or resumed)")
+    ap.add_argument("--checkpoint-s", default=None, metavar="SECONDS",
+                    help="wall time between two checkpoints inside a phase (phase ends are kept too); 0 = none "
+                         f"(default $SILO_CHECKPOINT_S, else {ckpt.DEFAULT_PERIOD_S:g})")
     return ap.parse_args(argv)
 
 
@@ -130,10 +145,22 @@ class RunContext:
             raise ValueError(f"--out: cannot create {self.run_dir}: {e.strerror}") from None
         if not os.access(self.run_dir, os.W_OK):
             raise ValueError(f"--out: output folder {self.run_dir} is not writable")
+        # the default period grows with the write time (checkpoint.COST_FACTOR); a period asked
+        # for (option or environment) is kept as it is
+        self._period_is_default = args.checkpoint_s is None and "SILO_CHECKPOINT_S" not in os.environ
+        if args.checkpoint_s is not None:
+            self.checkpoint_period_s = ckpt.period_from(args.checkpoint_s, "--checkpoint-s")
+        else:
+            env_period = os.environ.get("SILO_CHECKPOINT_S", ckpt.DEFAULT_PERIOD_S)
+            self.checkpoint_period_s = ckpt.period_from(env_period, "SILO_CHECKPOINT_S")
+        self._init_checkpoints(args.force)
         if io.is_complete(self.path, scenario) and not args.force:
+            if self._store is not None and self._store.entries():
+                self._store.delete_all()     # left by a run killed after writing its file
             raise SkipRun(self.path)
         #: ParaView snapshots (:mod:`yade_scripts.common.vtk`, a run setting: $SILO_VTK_PERIOD_S), or None
         self.vtk = vtk.from_environment(self.out_root, scenario, self.params.state_id)
+        self._plan_resume(args.force)
         # ---- set by the scene (every other field is the run loop's own) ----
         #: :class:`~yade_scripts.common.engines.Outflow` that removes and logs discharged
         #: grains (scanned every tick; its grain balance is checked and stored by finish())
@@ -163,6 +190,293 @@ class RunContext:
         self._next_record = 0.0
         self._last_progress = 0.0
         __main__._silo_run = self  # the PyRunner's command calls _silo_run.tick()
+
+    # ---- checkpoints ----------------------------------------------------------------
+    def _init_checkpoints(self, force: bool):
+        """Checkpoint store and bookkeeping (no store with --max-steps: a cut test run)."""
+        self._kept = {}              # scene state registered with keep_state (saved, restored in place)
+        self._resume = None          # checkpoint.Plan of a resumed run
+        self._ckpt_request = False   # set by tick: write a checkpoint when the loop pauses
+        self._phase_done = False     # set by tick: the running phase has ended
+        self._held = None            # (step, steppers) held off after a load (checkpoint.hold_timesteppers)
+        self._energy_offsets = []    # per Mindlin law: its (unsaved) energy sums at the last load
+        self._counter_offsets = {}   # {law label: {counter: value}} added to a capillary law's bridge counters
+        # phase ends are held in memory until the first checkpoint goes to disk: a run shorter
+        # than one period writes nothing (and a kill before it restarts from zero)
+        self._pending = []
+        self._on_disk = False
+        self.checkpoint_stats = dict(written=0, write_wall_s=0.0, write_cpu_s=0.0, last_bytes=0, max_bytes=0,
+                                     phase_ends_held=0, hold_wall_s=0.0, hold_cpu_s=0.0)
+        self.resumes = []            # one entry per resume (or in-process reload, a test)
+        self._cpu_start, self._wall_start = time.process_time(), time.time()
+        self._last_checkpoint_wall = time.time()
+        # testing only: steps at which the run writes a checkpoint and reloads it in the same
+        # process (the reference a resumed run is compared with bit for bit, tests/test_checkpoint.py)
+        raw = os.environ.get("SILO_CHECKPOINT_RELOAD_AT", "").strip()
+        try:
+            self._reload_at = {int(x) for x in raw.split(",") if x.strip()}
+        except ValueError:
+            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: expected step numbers separated by commas, "
+                             f"got {raw!r}") from None
+        enabled = (self.checkpoint_period_s > 0 or self._reload_at) and not self.max_steps
+        folder = ckpt.checkpoint_folder(self.out_root, self.scenario, self.params.state_id)
+        self._store = ckpt.Store(folder, self.scenario, self.params.state_id) if enabled or os.path.isdir(folder) \
+            else None
+        self._writing = bool(enabled)
+        self._settings_json = json.loads(json.dumps(dict(level=self.settings.level,
+                                                         record_period_s=self.settings.record_period_s,
+                                                         run_options=self.run_options)))
+
+    def _plan_resume(self, force: bool):
+        """Choose the checkpoint to continue from (none with --force or --max-steps)."""
+        if self._store is None or self.max_steps:
+            return
+        if force:
+            if self._store.entries() or self._store.leftovers():
+                sys.stderr.write(f"[{self.scenario}] --force: checkpoints of this run discarded "
+                                 f"({self._store.folder})\n")
+                self._store.delete_all()
+            return
+
+        def same_settings(meta):
+            if meta.get("settings") != self._settings_json:
+                raise ckpt.CheckpointError(
+                    f"checkpoint {meta.get('seq')} in {self._store.folder}: written with run settings "
+                    f"{meta.get('settings')}, this run has {self._settings_json}; rerun with the same level or "
+                    f"with --force (starts from zero)")
+
+        plan, messages = self._store.plan_resume(check_meta=same_settings)
+        for m in messages:
+            sys.stderr.write(f"[{self.scenario}] {m}\n")
+        self._resume = plan
+        self._on_disk = plan is not None
+        if plan is not None:
+            sys.stderr.write(f"[{self.scenario}] resuming from checkpoint {plan.point.path} (phase "
+                             f"{plan.point.phase_name!r}, t = {plan.meta.get('time_s', float('nan')):.6g} s, "
+                             f"step {plan.meta.get('iter')}): the scene script is replayed, completed phases "
+                             f"restored from their end checkpoints\n")
+        sys.stderr.flush()
+
+    def keep_state(self, **objects):
+        """Register scene state that changes while phases run (a dict or list a closure
+        fills, a numpy Generator, a stop rule that is not the phase's ``until``): saved
+        with every checkpoint and restored in place when the run resumes.  Register right
+        after creating it, before the next ``run_phase``; names are unique."""
+        for name, obj in objects.items():
+            if name in self._kept:
+                raise ValueError(f"keep_state: {name!r} is registered twice")
+            self._kept[name] = obj
+
+    def _state_roots(self, until):
+        """Everything a checkpoint saves besides the scene: the run loop's own fields, the
+        outflow, the guard, the object behind the phase's ``until`` (a stop rule's
+        bound method, a callable object such as AtRest) and the scene's kept state."""
+        owner = None
+        if until is not None:
+            bound = getattr(until, "__self__", None)
+            if bound is not None and not isinstance(bound, types.ModuleType):
+                owner = bound
+            elif (not isinstance(until, (types.FunctionType, types.BuiltinFunctionType))
+                  and hasattr(until, "__dict__")):
+                owner = until
+        run = dict(samples=self.samples,
+                   phase=None if self.phase is None else {k: v for k, v in self.phase.items() if k != "until"},
+                   phase_log=self.phase_log, particle_steps=self.particle_steps, n_particles=self._n_particles,
+                   last_iter=self._last_iter, next_record=self._next_record, poured_mass=self.poured_mass,
+                   energy_totals=self._mindlin_sums(), law_counters=self._bridge_counters(),
+                   engine_timings=ckpt.engine_timings(),
+                   cpu_s=time.process_time() - self.cpu0, wall_s=time.time() - self.wall0,
+                   checkpoint_stats=self.checkpoint_stats, resumes=self.resumes)
+        return dict(run=run, outflow=self.outflow, guard=self.guard, until=owner, kept=self._kept)
+
+    def _checkpoint_due(self, O) -> bool:
+        if O.iter + 1 in self._reload_at:
+            return True
+        return (self._writing and self.checkpoint_period_s > 0
+                and time.time() - self._last_checkpoint_wall >= self.effective_period_s())
+
+    def effective_period_s(self) -> float:
+        """The checkpoint period in use [s]: the asked one, or at the default at least
+        COST_FACTOR times the wall time of the last write (a large scene is checkpointed
+        less often, so that checkpoints stay below 2 % of the run)."""
+        if not self._period_is_default:
+            return self.checkpoint_period_s
+        last = self.checkpoint_stats.get("last_write_wall_s", 0.0)
+        return max(self.checkpoint_period_s, ckpt.COST_FACTOR * last)
+
+    def _write_checkpoint(self, kind: str):
+        """Write a checkpoint now (the loop is paused between two steps).  A phase end
+        before the first checkpoint on disk is held in memory, and written with it.  A
+        failed write (disk full, ...) is reported and the run goes on."""
+        if not self._writing or self.truncated:
+            return
+        O = yade.wrapper.Omega()
+        held = self._held[1] if self._held is not None else []
+        for e in held:        # a phase that ended while a stepper is held: saved as it will be
+            e.active = True
+        try:
+            self._write_checkpoint_now(kind, O)
+        finally:
+            for e in held:
+                e.active = False
+
+    def _write_checkpoint_now(self, kind, O):
+        names = [e["name"] for e in self.phase_log] + ([self.phase["name"]] if kind == ckpt.INSIDE else [])
+        tree = ckpt.capture(self._state_roots(self.phase["until"]))
+        meta = dict(phase_names=names, iter=int(O.iter), time_s=float(O.time), dt_s=float(O.dt),
+                    settings=self._settings_json, params=self.params.as_dict(), n_threads=int(O.numThreads),
+                    git_commit=self._git_commit(), n_body_slots=len(O.bodies), n_interactions=len(O.interactions),
+                    n_real_interactions=int(O.interactions.countReal()), run_wall_s=time.time() - self.wall0,
+                    run_cpu_s=time.process_time() - self.cpu0)
+        if kind == ckpt.END and not self._on_disk and O.iter not in self._reload_at:
+            t0, c0 = time.time(), time.process_time()
+            self._pending.append(dict(kind=kind, index=len(names) - 1, name=names[-1], state=ckpt.dumps(tree),
+                                      meta=meta, scene=ckpt.scene_bytes()))
+            st = self.checkpoint_stats
+            st["phase_ends_held"] += 1
+            st["hold_wall_s"] += time.time() - t0
+            st["hold_cpu_s"] += time.process_time() - c0
+            return
+        try:
+            while self._pending:     # the phase ends held in memory go first
+                held = self._pending[0]
+                entry, size = self._store.write(held["kind"], held["index"], held["name"], held["state"],
+                                                held["meta"], scene_bytes=held["scene"])
+                self._count_write(entry, size)
+                self._pending.pop(0)
+            entry, size = self._store.write(kind, len(names) - 1, names[-1], tree, meta)
+        except Exception as e:   # disk full, permissions, YADE's own I/O error: the run matters more
+            sys.stderr.write(f"[{self.scenario}] WARNING: checkpoint not written ({e}); the run goes on\n")
+            self._last_checkpoint_wall = time.time()
+            return
+        self._on_disk = True
+        self._store.prune()
+        self._count_write(entry, size)
+        self._last_checkpoint_wall = time.time()
+        if O.iter in self._reload_at:   # testing only: continue from the file just written
+            self._reload_at.discard(O.iter)
+            meta, state = self._store.read(entry)
+            self._restore_checkpoint(entry, meta, state, self.phase["until"], continuing=True, in_process=True)
+
+    def _count_write(self, entry, size):
+        with open(os.path.join(entry.path, ckpt.META_FILE)) as f:
+            written = json.load(f)
+        st = self.checkpoint_stats
+        st["written"] += 1
+        st["write_wall_s"] += written["write_wall_s"]
+        st["write_cpu_s"] += written["write_cpu_s"]
+        st["last_bytes"] = size
+        st["max_bytes"] = max(st["max_bytes"], size)
+        st["last_write_wall_s"] = written["write_wall_s"]
+
+    def _git_commit(self) -> str:
+        if not hasattr(self, "_commit"):
+            self._commit = software_versions()["git_commit"]
+        return self._commit
+
+    def _resume_phase(self, index: int, name: str, until):
+        """A resumed run at the ``run_phase`` call of phase ``index``: None (nothing to
+        restore: run the phase), "completed" (the phase had ended: its end state is
+        restored) or "inside" (the phase was interrupted: its state is restored and it
+        goes on)."""
+        plan = self._resume
+        if plan is None or plan.consumed:
+            return None
+        names = plan.meta["phase_names"]
+        if index >= len(names) or names[index] != name:
+            raise ckpt.CheckpointError(
+                f"checkpoint {plan.point.path}: the scene's phase {index} is {name!r}, the checkpoint's is "
+                f"{names[index] if index < len(names) else None!r} (scene script changed since the checkpoint); "
+                f"rerun with --force (starts from zero)")
+        if index in plan.ends:
+            entry, meta, state = plan.ends[index]
+            continuing = plan.point.kind == ckpt.END and index == plan.point.phase_index
+            self._restore_checkpoint(entry, meta, state, until, continuing=continuing)
+            plan.consumed = continuing
+            return "completed"
+        self._restore_checkpoint(plan.point, plan.meta, plan.state, until, continuing=True)
+        plan.consumed = True
+        return "inside"
+
+    def _restore_checkpoint(self, entry, meta, state, until, *, continuing: bool, in_process: bool = False):
+        """Load a checkpoint's scene and restore the run's Python state in place.
+        ``continuing``: the run goes on from here (else the replay only reads the state
+        between two phases and loads the next checkpoint): liquid bridges and time
+        steppers are made safe to continue, costs and timers taken over."""
+        O = yade.wrapper.Omega()
+        t0 = time.time()
+        ckpt.load_scene(os.path.join(entry.path, ckpt.SCENE_FILE))
+        have, saved = sorted(self._kept), sorted(ckpt.root_keys(state, "kept"))
+        if have != saved:
+            raise ckpt.CheckpointError(f"checkpoint {entry.path}: holds scene state {saved}, the scene registers "
+                                       f"{have} at this point (scene script changed since the checkpoint); "
+                                       f"rerun with --force (starts from zero)")
+        live = self._state_roots(until)
+        ckpt.restore(live, state)
+        run = live["run"]
+        self.samples, self.phase, self.phase_log = run["samples"], run["phase"], run["phase_log"]
+        if self.phase is not None:
+            self.phase["until"] = until
+        self.particle_steps, self._n_particles = run["particle_steps"], run["n_particles"]
+        self._last_iter, self._next_record = run["last_iter"], run["next_record"]
+        self.poured_mass = run["poured_mass"]
+        self._energy_offsets = run["energy_totals"]   # the loaded laws' sums restart at zero
+        self._counter_offsets = {k: dict(v) for k, v in run["law_counters"].items()}   # the same for the counters
+        self.checkpoint_stats, self.resumes = run["checkpoint_stats"], run["resumes"]
+        ckpt.restore_engine_timings(run["engine_timings"])
+        self.energy_laws = _mindlin_laws() if O.trackEnergy else []
+        if not continuing:
+            return
+        bridges = {}
+        for loop in (e for e in O.engines if isinstance(e, yade.wrapper.InteractionLoop)):
+            info = ckpt.reform_liquid_bridges(loop)
+            bridges = {k: bridges.get(k, 0) + info.get(k, 0)
+                       for k in ("bridges_reformed", "bridges_not_reformed", "reform_rounds", "reform_wall_s")}
+            for law in _capillary_laws(loop):
+                self._counter_offsets[law.label] = ckpt.bridge_counter_offsets(
+                    run["law_counters"].get(law.label, {}), info, law)
+        at, held = ckpt.hold_timesteppers()
+        self._held = (at, held) if held else None
+        if self.phase is not None:   # the progress line's rate counts from here
+            self.phase.update(wall0=time.time(), iter0=O.iter)
+        self.cpu0 = time.process_time() - run["cpu_s"]
+        self.wall0 = time.time() - run["wall_s"]
+        st = self.checkpoint_stats      # the checkpoint read here was written after its state was taken
+        st["written"] += 1
+        st["write_wall_s"] += meta.get("write_wall_s", 0.0)
+        st["write_cpu_s"] += meta.get("write_cpu_s", 0.0)
+        self.resumes.append(dict(checkpoint=entry.name, kind=entry.kind, phase=entry.phase_name, iter=int(O.iter),
+                                 time_s=float(O.time), in_process=in_process, load_wall_s=time.time() - t0,
+                                 replay_wall_s=time.time() - self._wall_start,
+                                 replay_cpu_s=time.process_time() - self._cpu_start, **bridges))
+        self._last_checkpoint_wall = time.time()
+        if not in_process:
+            sys.stderr.write(f"[{self.scenario}] resumed at t = {O.time:.6g} s (step {O.iter}) in phase "
+                             f"{entry.phase_name!r} after {time.time() - self._wall_start:.1f} s of replay"
+                             + (f"; {bridges['bridges_reformed']} liquid bridges formed again"
+                                if bridges.get("bridges_reformed") else "")
+                             + (f", {bridges['bridges_not_reformed']} could not be (dropped)"
+                                if bridges.get("bridges_not_reformed") else "") + "\n")
+            sys.stderr.flush()
+
+    def _run_until_pause(self, O):
+        """``O.run()`` until the loop pauses for the phase end, an error or a checkpoint;
+        a time stepper held after a load is switched on at its step on the way."""
+        while True:
+            if self._held is not None and O.iter >= self._held[0]:
+                ckpt.release_timesteppers(self._held[1])
+                self._held = None
+            if self._held is not None:
+                O.stopAtIter = self._held[0]
+            O.run()
+            O.wait()
+            O.stopAtIter = 0
+            if self._held is not None and O.iter >= self._held[0]:
+                ckpt.release_timesteppers(self._held[1])
+                self._held = None
+                if self.error is None and not self._phase_done and not self._ckpt_request:
+                    continue     # stopped only to switch the stepper on
+            return
 
     # ---- recorder -----------------------------------------------------------------
     def add_samplers(self, samplers: dict):
@@ -227,6 +541,10 @@ class RunContext:
                     ph["reason"] = "max_steps"
                     self.truncated = True
                 if done:
+                    self._phase_done = True
+                    O.pause()
+                elif self._store is not None and self._checkpoint_due(O):
+                    self._ckpt_request = True   # written by run_phase between two steps
                     O.pause()
         except Exception as e:  # stop the simulation, re-raised in run_phase
             self.stop_with(e)
@@ -269,23 +587,35 @@ class RunContext:
         if self.settings.level == "smoke" and not O.trackEnergy:
             O.trackEnergy = True   # energy budget of the smoke runs (reported in the run file)
         O.timingEnabled = True     # per-engine time: where the CPU goes (engine_time_s in the run file)
-        self.phase = dict(name=name, t0=O.time, iter0=O.iter, wall0=time.time(),
-                          duration_s=float(duration_s), until=until,
-                          min_duration_s=float(min_duration_s), reason="duration")
+        resumed = self._resume_phase(len(self.phase_log), name, until)
+        if resumed == "completed":
+            return self.phase_log[-1]["reason"]
+        if resumed is None:
+            self.phase = dict(name=name, t0=O.time, iter0=O.iter, wall0=time.time(),
+                              duration_s=float(duration_s), until=until,
+                              min_duration_s=float(min_duration_s), reason="duration")
         if self.energy_laws is None:
             self.energy_laws = _mindlin_laws() if O.trackEnergy else []
             for law in self.energy_laws:
                 law.calcEnergy = True   # Mindlin's own terms: elastic, friction, damping
+        self._phase_done = self._ckpt_request = False
         if not self.truncated:
-            if self.guard is not None:
+            if self.guard is not None and resumed is None:
                 # one step, then a check: the collider has built the contacts of grains created
                 # overlapping (or of a new batch) before any contact force has pushed them apart
                 O.step()
                 if self.error is None:
                     self.guard.check(force=True)
-            if self.error is None:
-                O.run()
-                O.wait()
+            while self.error is None:
+                self._run_until_pause(O)
+                if self._ckpt_request and self.error is None and not self._phase_done:
+                    if self._held is not None:
+                        continue          # written once the held time stepper is on again
+                    self._ckpt_request = False
+                    self._write_checkpoint(ckpt.INSIDE)
+                    continue
+                break
+        self._ckpt_request = False
         if self.vtk is not None:
             self.vtk.phase_end(name, error=self.error)
         if self.error is not None:
@@ -300,6 +630,7 @@ class RunContext:
         if self.truncated:
             raise RunCut(f"phase {name!r} cut after {self.max_steps} steps by --max-steps (a test of the "
                          f"start only): the run stops here, no run file is written")
+        self._write_checkpoint(ckpt.END)
         return self.phase_log[-1]["reason"]
 
     def energy_terms(self) -> dict:
@@ -313,14 +644,43 @@ class RunContext:
         sum would only be the untracked part."""
         O = yade.wrapper.Omega()
         out = {k: float(v) for k, v in O.energy.items()}
-        for law in self.energy_laws or []:
+        for law, sums in zip(self.energy_laws or [], self._mindlin_sums()):
             out["mindlin_normElast"] = out.get("mindlin_normElast", 0.0) + float(law.normElastEnergy())
-            out["mindlin_shearElast"] = out.get("mindlin_shearElast", 0.0) + float(law.shearEnergy)
-            out["mindlin_frictionDissip"] = out.get("mindlin_frictionDissip", 0.0) + float(law.frictionDissipation)
-            out["mindlin_normDampDissip"] = out.get("mindlin_normDampDissip", 0.0) + float(law.normDampDissip)
-            out["mindlin_shearDampDissip"] = out.get("mindlin_shearDampDissip", 0.0) + float(law.shearDampDissip)
+            for key, value in sums.items():
+                out[key] = out.get(key, 0.0) + value
         if self.energy_laws:
             out["balance_residual"] = float(sum(out.values()))
+        return out
+
+    def law_counter(self, label: str, name: str) -> float:
+        """A counter of the law labelled ``label`` (a capillary law's ``NLiqBridg``,
+        ``VLiqBridg``) as if the run had never been reloaded (YADE does not save them)."""
+        from yade_scripts.common.engines import labelled
+        return getattr(labelled(label), name) + self._counter_offsets.get(label, {}).get(name, 0)
+
+    def _bridge_counters(self) -> dict:
+        """{label: {counter: value as law_counter gives it}} of the scene's capillary laws."""
+        O = yade.wrapper.Omega()
+        out = {}
+        for loop in (e for e in O.engines if isinstance(e, yade.wrapper.InteractionLoop)):
+            for law in _capillary_laws(loop):
+                off = self._counter_offsets.get(law.label, {})
+                out[law.label] = {n: getattr(law, n) + off.get(n, 0) for n in ("NLiqBridg", "VLiqBridg")}
+        return out
+
+    def _mindlin_sums(self) -> list:
+        """Per Mindlin law: its cumulative energy terms (YADE does not save them: a loaded
+        law restarts from zero, so the sums at the last load are added)."""
+        out = []
+        for k, law in enumerate(self.energy_laws or []):
+            off = self._energy_offsets[k] if k < len(self._energy_offsets) else {}
+            out.append({"mindlin_shearElast": off.get("mindlin_shearElast", 0.0) + float(law.shearEnergy),
+                        "mindlin_frictionDissip": off.get("mindlin_frictionDissip", 0.0)
+                        + float(law.frictionDissipation),
+                        "mindlin_normDampDissip": off.get("mindlin_normDampDissip", 0.0)
+                        + float(law.normDampDissip),
+                        "mindlin_shearDampDissip": off.get("mindlin_shearDampDissip", 0.0)
+                        + float(law.shearDampDissip)})
         return out
 
     # ---- output -------------------------------------------------------------------
@@ -328,6 +688,12 @@ class RunContext:
                extra_series: dict | None = None):
         """Write the run file atomically; ``completed`` unless a test cut the run."""
         O = yade.wrapper.Omega()
+        if self._resume is not None and not self._resume.consumed:
+            raise ckpt.CheckpointError(f"checkpoint {self._resume.point.path}: the scene finished without "
+                                       f"reaching its phase {self._resume.point.phase_index} (scene script "
+                                       f"changed since the checkpoint); rerun with --force (starts from zero)")
+        if self._reload_at:
+            raise ValueError(f"SILO_CHECKPOINT_RELOAD_AT: step(s) {sorted(self._reload_at)} never reached")
         ts = {"time": io.Series(np.array(self.samples["time"]), "s", "simulated time")}
         for name, (_, units, long_name) in self.samplers.items():
             ts[name] = io.Series(np.array(self.samples[name]), units, long_name)
@@ -338,7 +704,11 @@ class RunContext:
         all_attrs = dict(cpu_time_s=cpu, wall_time_s=wall, particle_steps=int(self.particle_steps),
                          particle_steps_per_s=self.particle_steps / max(cpu, 1e-9),
                          n_steps=int(O.iter), timestep_s=float(O.dt), n_threads=int(O.numThreads),
-                         phases=self.phase_log, host_cores=os.cpu_count())
+                         phases=self.phase_log, host_cores=os.cpu_count(),
+                         checkpoint_period_s=self.checkpoint_period_s,
+                         checkpoint_period_used_s=self.effective_period_s(),
+                         checkpoints=dict(self.checkpoint_stats),
+                         resumes=self.resumes)
         all_attrs.update(engine_times(O))
         if self.vtk is not None:
             all_attrs.update(self.vtk.attrs(self.out_root))
@@ -362,6 +732,8 @@ class RunContext:
                            time_series=ts, fields=fields or {}, attrs=all_attrs,
                            versions=software_versions(), completed=not self.truncated)
         io.write_run(self.path, rec)
+        if rec.completed and self._store is not None:
+            self._store.delete_all()     # the run file is complete: its checkpoints are no longer needed
         sys.stderr.write(f"[{self.scenario}] wrote {self.path} ({'complete' if rec.completed else 'INCOMPLETE (test cut)'}; "
                          f"{cpu:.1f} CPU s, {all_attrs['particle_steps_per_s']:.3g} particle-steps/s)\n")
         return self.path
@@ -514,6 +886,11 @@ def check_grain_balance(bal: dict, outflow, scenario: str):
             + "; no run file written")
     sys.stderr.write(f"[{scenario}] WARNING: grain balance does not close (more grains accounted for "
                      f"than registered as created: grains added without Outflow.add?): {bal}\n")
+
+
+def _capillary_laws(loop):
+    from yade.wrapper import Law2_ScGeom_ViscElCapPhys_Basic
+    return [f for f in loop.lawDispatcher.functors if isinstance(f, Law2_ScGeom_ViscElCapPhys_Basic)]
 
 
 def _mindlin_laws():
