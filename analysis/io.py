@@ -36,6 +36,8 @@ SCHEMA_VERSION = 1
 #
 #   OUT/<scenario>/runs/<state_id>.h5         run files (this module's schema)
 #   OUT/<scenario>/logs/<state_id>.log        each run's YADE log
+#   OUT/<scenario>/checkpoints/<state_id>/    checkpoints of an unfinished run (deleted when it completes)
+#   OUT/<scenario>/vtk/<state_id>/            ParaView snapshots (./run_all.sh --vtk)
 #   OUT/<scenario>/summary.json               the scenario's analysis
 #   OUT/<scenario>/figures/                   its figures (CSV + PNG)
 #   OUT/<scenario>/<study>_study.json         a study's summary
