@@ -780,3 +780,36 @@ def test_smoke_sliding_gate_delays_the_discharge_by_less_than_its_travel(smoke, 
     lid = np.asarray(rec.time_series["force_outlet_lid"].data)[:, 2]
     t = rec.time - rec.attrs["outlet_open_time_s"]
     assert np.all(lid[t > travel + 0.02] == 0.0)                       # the gate is gone once clear
+
+
+def _synthetic_cases():
+    """Six cohesions × 3 seeds; the wet ones arched (one at once, two after some outflow)."""
+    cases, pairs = [], []
+    t = np.linspace(0.0, 1.0, 40)
+    for c in (0.0, 0.06, 0.075, 0.1, 0.25, 1.0):
+        for s in (1, 2, 3):
+            blocked = c >= 0.06
+            case = dict(c_over_cmax=c, seed=s, blocked=blocked, emptying_time_s=None if blocked else 0.5,
+                        alpha=None if blocked else 0.8, lam=None if blocked else 0.5, fit_T_s=None,
+                        record="blocked" if blocked else "complete", fit_h_bed_m=None, fit_h_plateau_m=None)
+            h = 0.2 * np.maximum(1.0 - (s - 1) * 0.3 * t, 0.5) if blocked else 0.2 * (1.0 - t)
+            cases.append(case)
+            pairs.append((case, dict(t=t, m=t, h=h)))
+    return cases, pairs
+
+
+def test_figures_mark_blocked_runs(tmp_path):
+    """The bed-height CSV says which runs arched (the panel labels them), and the emptying-time
+    figure counts the blocked runs of every cohesion, close cohesions included."""
+    cases, pairs = _synthetic_cases()
+    ps_figures.height_panels(str(tmp_path), pairs)
+    d = io.read_csv(str(tmp_path / "pea_silo_height.csv"))
+    for c_rel in (0.0, 0.1, 0.25, 1.0):
+        sel = np.isclose(d["c_over_cmax"], c_rel)
+        assert sel.any()
+        assert set(np.unique(d["blocked"][sel])) == ({0.0} if c_rel == 0.0 else {1.0})
+    ps_figures.alpha_lambda_table(str(tmp_path), cases)
+    a = io.read_csv(str(tmp_path / "pea_silo_alpha_lambda.csv"))
+    assert list(a["n_blocked"]) == [0, 3, 3, 3, 3, 3]
+    assert list(a["n_runs"]) == [3] * 6
+    assert (tmp_path / "pea_silo_alpha_lambda.png").stat().st_size > 0

@@ -45,22 +45,25 @@ def _curves(runs, cases):
 
 def height_panels(out_dir, pairs):
     """Fig. 3 analogue: CSV ``pea_silo_height.csv`` (long format: panel c/c_max, run,
-    kind 0 = DEM data / 1 = fit, t_star, h_over_h_bed), then the PNG."""
-    cols = dict(c_over_cmax=[], run=[], kind=[], t_star=[], h_over_h_bed=[])
+    kind 0 = DEM data / 1 = fit, blocked 1 = the run arched, t_star, h_over_h_bed), then
+    the PNG.  A panel whose runs arched says so: their bed stays at h_bed (a flat line at
+    1) and t* is read against the record's end, not an emptying time."""
+    cols = dict(c_over_cmax=[], run=[], kind=[], blocked=[], t_star=[], h_over_h_bed=[])
+
+    def add(c, i, kind, ts, hs):
+        for tt, hh in zip(ts, hs):
+            cols["c_over_cmax"].append(c["c_over_cmax"]); cols["run"].append(i)
+            cols["kind"].append(kind); cols["blocked"].append(int(bool(c["blocked"])))
+            cols["t_star"].append(tt); cols["h_over_h_bed"].append(hh)
+
     for i, (c, a) in enumerate(pairs):
         h0 = a["h"][0] if len(a["h"]) else 1.0
         T = c["fit_T_s"] if c.get("fit_T_s") is not None and c["fit_T_s"] > 0 else a["t"][-1]
-        ts = a["t"] / T
-        for tt, hh in zip(ts, a["h"] / h0):
-            cols["c_over_cmax"].append(c["c_over_cmax"]); cols["run"].append(i)
-            cols["kind"].append(0); cols["t_star"].append(tt); cols["h_over_h_bed"].append(hh)
+        add(c, i, 0, a["t"] / T, a["h"] / h0)
         curve = ps.fitted_curve(c["alpha"], c["lam"], c["record"],
                                 (c["fit_h_bed_m"] or h0) / h0, (c["fit_h_plateau_m"] or 0.0) / h0)
         if curve is not None:
-            tf, hf = curve
-            for tt, hh in zip(tf, hf):
-                cols["c_over_cmax"].append(c["c_over_cmax"]); cols["run"].append(i)
-                cols["kind"].append(1); cols["t_star"].append(tt); cols["h_over_h_bed"].append(hh)
+            add(c, i, 1, *curve)
     csv = os.path.join(out_dir, "pea_silo_height.csv")
     io.write_csv(csv, cols)
     d = io.read_csv(csv)
@@ -75,6 +78,16 @@ def height_panels(out_dir, pairs):
             line, = ax.plot(d["t_star"][data], d["h_over_h_bed"][data], ".", ms=2, alpha=0.6)
             ax.plot(d["t_star"][fit], d["h_over_h_bed"][fit], "-", color=line.get_color(), lw=1.2)
         ax.set_title(f"({letter}) c = {c_rel:g} c_max", fontsize=10)
+        runs = np.unique(d["run"][sel])
+        n_blocked = sum(bool(d["blocked"][sel & (d["run"] == run)][0]) for run in runs)
+        if not runs.size:
+            ax.text(0.5, 0.5, "no run at this cohesion", transform=ax.transAxes, ha="center",
+                    va="center", fontsize=9, color="0.4")
+        elif n_blocked:
+            ax.text(0.5, 0.42, f"{n_blocked} of {runs.size} run(s) blocked:\n"
+                    "h stops where the arch formed\n(1 = arched before any outflow);\nt* = t / end of record",
+                    transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                    bbox=dict(boxstyle="round", fc="white", ec="0.6", alpha=0.9))
         ax.set_xlim(0, 1.05)
         ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3)
@@ -135,7 +148,7 @@ def alpha_lambda_table(out_dir, cases):
     io.write_csv(csv, cols, header_units=dict(T="s", T_std="s"))
     d = io.read_csv(csv)
     plt = pyplot()
-    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(11, 3.6))
+    fig, (ax1, ax2, ax3) = plt.subplots(1, 3, figsize=(12.5, 3.6))
     ax1.errorbar(d["c_over_cmax"], d["alpha"], yerr=d["alpha_std"], fmt="o-", label="ours")
     # paper end points: α → 1, λ → 0 for mass flow (a limit, drawn at 1 and 0) and the blockade point
     ax1.plot([0, ps.C_MAX], [1.0, ps.PAPER["alpha_blockade"].value], "k*", ms=10, label="paper end points")
@@ -154,9 +167,13 @@ def alpha_lambda_table(out_dir, cases):
         ax.set_xlabel("c / c_max")
         ax.grid(alpha=0.3)
     ax1.legend(fontsize=8)
-    for x, n, nb in zip(d["c_over_cmax"], d["n_runs"], d["n_blocked"]):
-        ax3.text(x, 0.03, f"{int(nb)}/{int(n)}\nblocked", transform=ax3.get_xaxis_transform(),
-                 fontsize=7, ha="center", va="bottom")
+    # one count per case in a box beside the panel: close cohesions (0.06, 0.075, 0.1) would
+    # overprint labels placed at their x
+    counts = "\n".join(f"{x:g}: {int(nb)}/{int(n)}" for x, n, nb in
+                        zip(d["c_over_cmax"], d["n_runs"], d["n_blocked"]))
+    ax3.text(1.03, 1.0, "blocked / runs\nc/c_max: n\n" + counts, transform=ax3.transAxes,
+             fontsize=7, ha="left", va="top", family="monospace",
+             bbox=dict(boxstyle="round", fc="white", ec="0.6"))
     ax3.legend(fontsize=8, loc="center right")
     ax3.set_title("emptying time (runs that emptied)", fontsize=9)
     fig.tight_layout()
