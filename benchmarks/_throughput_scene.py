@@ -1,15 +1,21 @@
 """One throughput measurement (run by benchmarks/dem_throughput.py inside YADE).
 
-argv: LAW N_PARTICLES N_STEPS OUT_JSON.  LAW is a contact law of the engine factory, or
+LAW is a contact law of the engine factory, or
 ``hertz_mindlin_clumps``: soybean_silo's grains (4-sphere soybean clumps at the seed's
 size, Hertz-Mindlin with its rolling moment), N_PARTICLES clumps.  Builds a dense
 settled packing of N particles in
-a closed slot silo (refused if a grain left the box while settling), then times
-N_STEPS four times, interleaved, on that packing: (a) the bare engine list (no
-PyRunner, no recorder), (b) the package's engine list with the run loop's tick
-(recorder with the pea scene's samplers, blow-up guard, outflow scan), a, b.  A
-package run that the run loop stopped (guard, leak) or that ran fewer steps is an
-error, not a fast run.
+a closed slot silo (refused if a grain left the box while settling), keeps it in memory
+(``O.saveTmp``) and times N_STEPS from that identical state REPS times for each of (a)
+the bare engine list (no PyRunner, no recorder) and (b) the package's engine list with
+the run loop's tick (recorder with the pea scene's samplers, blow-up guard, outflow
+scan), in a random order (seeded).  Every run starts from the same saved state, so a
+packing that keeps compacting or a collider that grows from run to run cannot make
+later runs slower; the order is random, so a drift of the machine falls on both sides.
+Capillary bridges get their radius back after each load (``reform_liquid_bridges``: it
+is not saved).  A package run that the run loop stopped (guard, leak) or that ran fewer
+steps is an error, not a fast run.
+
+argv: LAW N_PARTICLES N_STEPS OUT_JSON [REPS [SEED]] (REPS default 5, SEED default 1).
 """
 import json
 import os
@@ -28,6 +34,7 @@ from silolib import materials, particles  # noqa: E402
 from silolib.geometry import slot_silo  # noqa: E402
 from yade_scripts.common.engines import (Outflow, add_mesh, add_spheres, engine_list,  # noqa: E402
                                          group_force, interaction_loop)
+from yade_scripts.common.checkpoint import reform_liquid_bridges  # noqa: E402
 from yade_scripts.common.runner import BlowUpGuard, RunContext, engine_times  # noqa: E402
 
 
@@ -106,6 +113,10 @@ def bare_engines(law):
 
 def main():
     law, n, n_steps, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    reps = int(sys.argv[5]) if len(sys.argv) > 5 else 5
+    seed = int(sys.argv[6]) if len(sys.argv) > 6 else 1
+    if reps < 1:
+        raise SystemExit(f"REPS must be >= 1, got {reps}")
     O = yade.wrapper.Omega()
     faces, grains, mass, height = build(law, n)
     O.engines = bare_engines(law)
@@ -116,8 +127,6 @@ def main():
     if outside:
         raise SystemExit(f"{law}: {len(outside)} grains left the box while settling (first: {outside[0]} at "
                          f"{tuple(O.bodies[outside[0]].state.pos)}) — not a packing to time")
-    # no O.save / O.load between the timed runs: after O.load grains of the capillary
-    # scene fell through the facets (YADE 2023.02a); the runs continue the settled packing
 
     def timed(label, ctx=None):
         i0 = O.iter
@@ -134,10 +143,17 @@ def main():
 
     tmp = tempfile.mkdtemp()
 
+    def reform_bridges():
+        if law == "capillary":
+            loop = [e for e in O.engines if type(e).__name__ == "InteractionLoop"][0]
+            reform_liquid_bridges(loop)
+
     def run_bare():
         O.engines = bare_engines(law)
+        reform_bridges()
         O.timingEnabled = True    # as in the package runs, so its cost is on both sides
         r = timed("bare")
+        r.update(engine_times(O))
         O.timingEnabled = False
         return r
 
@@ -146,6 +162,7 @@ def main():
         ctx.set_particle_count(n)
         name, mindlin = factory_law(law)
         O.engines = engine_list(name, gravity=(0, 0, -9.81), hook_period=50, mindlin=mindlin)
+        reform_bridges()
         O.timingEnabled = True
         ctx.outflow = Outflow(grains, z_exit=-0.05)
         ctx.guard = BlowUpGuard(max_kinetic_energy_J=1e3 * mass * 9.81 * height, box=((-1, -1, -1), (1, 1, 10)),
@@ -164,17 +181,39 @@ def main():
         O.timingEnabled = False
         return r
 
-    # interleaved, twice each, on the settled packing: bare, package, bare, package;
-    # the faster of each pair's two runs is compared (a noisy neighbour slows single runs)
-    runs = [run_bare(), run_package(), run_bare(), run_package()]
-    bare = min(runs[0::2], key=lambda r: r["wall_s"])
-    ours = min(runs[1::2], key=lambda r: r["wall_s"])
-    res = dict(law=law, n=n, n_steps=n_steps, threads=O.numThreads, dt=O.dt,
+    O.saveTmp("settled")
+    order = [str(x) for x in np.random.default_rng(seed).permutation(["bare"] * reps + ["package"] * reps)]
+    runs = []
+    for k, label in enumerate(order):
+        O.loadTmp("settled")
+        r = run_bare() if label == "bare" else run_package()
+        r["order"] = k
+        runs.append(r)
+
+    def stats(label):
+        w = np.array([r["wall_s"] for r in runs if r["label"] == label])
+        k = np.array([r["order"] for r in runs if r["label"] == label], float)
+        # drift: wall s per position in the run order (state carried from run to run shows here)
+        drift = float(np.polyfit(k, w, 1)[0]) if w.size > 1 else 0.0
+        e = np.array([sum(r["engine_time_s"].values()) for r in runs if r["label"] == label])
+        return dict(median_engine_s=float(np.median(e)), median_wall_s=float(np.median(w)), min_wall_s=float(w.min()), max_wall_s=float(w.max()),
+                    q1_wall_s=float(np.percentile(w, 25)), q3_wall_s=float(np.percentile(w, 75)),
+                    drift_wall_s_per_run=drift, n=int(w.size))
+    bare, ours = stats("bare"), stats("package")
+    hooks = [r["python_hook_time_fraction"] for r in runs if r["label"] == "package"]
+    res = dict(law=law, n=n, n_steps=n_steps, threads=O.numThreads, dt=O.dt, reps=reps, seed=seed,
+               protocol="identical saved state, random order", order=order,
                n_interactions=len(O.interactions), bare=bare, package=ours, all_runs=runs,
-               python_hook_time_fraction=ours["python_hook_time_fraction"],
-               bare_particle_steps_per_s=n * n_steps / bare["wall_s"],
-               package_particle_steps_per_s=n * n_steps / ours["wall_s"],
-               overhead=ours["wall_s"] / bare["wall_s"] - 1.0)
+               python_hook_time_fraction=float(np.median(hooks)),
+               bare_particle_steps_per_s=n * n_steps / bare["median_wall_s"],
+               package_particle_steps_per_s=n * n_steps / ours["median_wall_s"],
+               overhead=ours["median_wall_s"] / bare["median_wall_s"] - 1.0,
+               # inside YADE's loop only (sum of the engines' execTime): free of the wait latency
+               # of O.run(n, True), which rounds short wall times to tens of ms
+               overhead_engine_time=ours["median_engine_s"] / bare["median_engine_s"] - 1.0,
+               # the overhead's range: best package against worst bare, and the reverse
+               overhead_low=ours["min_wall_s"] / bare["max_wall_s"] - 1.0,
+               overhead_high=ours["max_wall_s"] / bare["min_wall_s"] - 1.0)
     with open(out, "w") as f:
         json.dump(res, f)
 
