@@ -241,6 +241,28 @@ def _split_polyline_at_arclength(line, s0: float, cuts):
     return pieces
 
 
+def _equal_length_bottom_segments(mesh: Mesh, polylines, depth: float, n_segments: int):
+    """``mesh`` plus the bottom ``polylines`` extruded over ``depth``, cut into
+    ``n_segments`` groups ``bottom_segment_k`` of equal wall length (numbered from the
+    left, zero-length polylines of outlet gaps skipped; the arc length of a piece's middle
+    decides its segment).  Returns ``(mesh, segment_lengths)`` [m]."""
+    lengths = [sum(math.dist(a, b) for a, b in zip(l[:-1], l[1:])) for l in polylines]
+    seg_len = float(sum(lengths)) / n_segments
+    cuts = [k * seg_len for k in range(1, n_segments)]
+    s0 = 0.0
+    for line, ln in zip(polylines, lengths):
+        if ln <= 1e-12:
+            continue
+        for piece in _split_polyline_at_arclength(line, s0, cuts):
+            pl = sum(math.dist(a, b) for a, b in zip(piece[:-1], piece[1:]))
+            k = min(int((s0 + 0.5 * pl) / seg_len), n_segments - 1)
+            s0 += pl
+            for a, b in zip(piece[:-1], piece[1:]):
+                m = extrude_profile_y([a, b], 0.0, depth, ["bottom"])
+                mesh = mesh + m.with_group(f"bottom_segment_{k}")
+    return mesh, np.full(n_segments, seg_len)
+
+
 def slot_silo_wall_segments(width: float, depth: float, height: float, outlet_width: float,
                             hopper_angle_deg: float = 0.0, n_outlets: int = 1,
                             n_segments: int = 10, with_front_back: bool = False):
@@ -262,23 +284,7 @@ def slot_silo_wall_segments(width: float, depth: float, height: float, outlet_wi
     mesh = Mesh(mesh.vertices, mesh.faces, {k: v for k, v in mesh.groups.items()
                                             if k not in ("bottom",) and not k.startswith("bottom_segment")})
     polylines, _, _ = slot_bottom_profile(width, outlet_width, hopper_angle_deg, n_outlets)
-    lengths = [sum(math.dist(a, b) for a, b in zip(l[:-1], l[1:])) for l in polylines]
-    total = float(sum(lengths))
-    seg_len = total / n_segments
-    cuts = [k * seg_len for k in range(1, n_segments)]
-    s0 = 0.0
-    for line, ln in zip(polylines, lengths):
-        if ln <= 1e-12:
-            continue
-        for piece in _split_polyline_at_arclength(line, s0, cuts):
-            # arc length of the piece's middle decides its segment
-            pl = sum(math.dist(a, b) for a, b in zip(piece[:-1], piece[1:]))
-            k = min(int((s0 + 0.5 * pl) / seg_len), n_segments - 1)
-            s0 += pl
-            for a, b in zip(piece[:-1], piece[1:]):
-                m = extrude_profile_y([a, b], 0.0, depth, ["bottom"])
-                mesh = mesh + m.with_group(f"bottom_segment_{k}")
-    return mesh, np.full(n_segments, seg_len)
+    return _equal_length_bottom_segments(mesh, polylines, depth, n_segments)
 
 
 def vibrating_panel_box(width: float, height: float, orifice_diameter: float,
@@ -480,18 +486,4 @@ def slot_silo_from_profile(width: float, depth: float, height: float, polylines,
             outline += [p for p in line if math.dist(p, outline[-1]) > 1e-12]
         outline.append((width, height))
         mesh = mesh + _planar_polygon_y(outline, 0.0, "front") + _planar_polygon_y(outline, depth, "back").flipped()
-    lengths = [sum(math.dist(a, b) for a, b in zip(l[:-1], l[1:])) for l in polylines]
-    seg_len = float(sum(lengths)) / n_segments
-    cuts = [k * seg_len for k in range(1, n_segments)]
-    s0 = 0.0
-    for line, ln in zip(polylines, lengths):
-        if ln <= 1e-12:
-            continue
-        for piece in _split_polyline_at_arclength(line, s0, cuts):
-            pl = sum(math.dist(a, b) for a, b in zip(piece[:-1], piece[1:]))
-            k = min(int((s0 + 0.5 * pl) / seg_len), n_segments - 1)
-            s0 += pl
-            for a, b in zip(piece[:-1], piece[1:]):
-                m = extrude_profile_y([a, b], 0.0, depth, ["bottom"])
-                mesh = mesh + m.with_group(f"bottom_segment_{k}")
-    return mesh, np.full(n_segments, seg_len)
+    return _equal_length_bottom_segments(mesh, polylines, depth, n_segments)
