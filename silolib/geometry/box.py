@@ -198,23 +198,14 @@ def paneled_box(width: float, height: float, orifice_diameter: float,
     return mesh
 
 
-# ---- appended for silo_bottoms_2d: equal-length bottom segments ----------------------
+# ---- equal-length bottom segments (silo_bottoms_2d) ----------------------------------
 
 def slot_bottom_height(x, width: float, outlet_width: float, hopper_angle_deg: float,
                        n_outlets: int = 1):
     """Height [m] of the slot-silo bottom of :func:`slot_bottom_profile` at ``x`` [m]
     (0 over the outlets)."""
     polylines, _, _ = slot_bottom_profile(width, outlet_width, hopper_angle_deg, n_outlets)
-    x = np.asarray(x, float)
-    z = np.zeros_like(x)
-    for line in polylines:
-        xs = np.array([p[0] for p in line])
-        zs = np.array([p[1] for p in line])
-        if len(xs) < 2:
-            continue
-        sel = (x >= xs[0]) & (x <= xs[-1])
-        z[sel] = np.interp(x[sel], xs, zs)
-    return z
+    return profile_height(x, polylines)
 
 
 def _split_polyline_at_arclength(line, s0: float, cuts):
