@@ -122,15 +122,7 @@ def slot_silo(width: float, depth: float, height: float, outlet_width: float,
         za, zb = z_edges[k], z_edges[k + 1]
         mesh = mesh + extrude_profile_y([(0.0, zb), (0.0, za)], 0.0, depth, ["wall_left"]).with_group(f"wall_band_{k}")
         mesh = mesh + extrude_profile_y([(width, za), (width, zb)], 0.0, depth, ["wall_right"]).with_group(f"wall_band_{k}")
-    for j, (xl, xr) in enumerate(gaps):
-        lid = extrude_profile_y([(xl, 0.0), (xr, 0.0)], 0.0, depth, [f"outlet_lid_{j}"])
-        mesh = mesh + lid.with_group("outlet_lid")
-    if with_front_back:
-        outline = [(0.0, height)]
-        for line in polylines:
-            outline += [p for p in line if math.dist(p, outline[-1]) > 1e-12]
-        outline.append((width, height))
-        mesh = mesh + _planar_polygon_y(outline, 0.0, "front") + _planar_polygon_y(outline, depth, "back").flipped()
+    mesh = mesh + _lids_and_faces(polylines, gaps, width, depth, height, with_front_back)
     if with_top:
         mesh = mesh + extrude_profile_y([(width, height), (0.0, height)], 0.0, depth, ["top"])
     return mesh
@@ -144,6 +136,22 @@ def _planar_polygon_y(outline_xz, y: float, group: str) -> Mesh:
     n = len(pts)
     faces = [[0, 1 + (i + 1) % n, 1 + i] for i in range(n)]
     return Mesh(verts, faces, {group: np.arange(n)})
+
+
+def _lids_and_faces(polylines, gaps, width: float, depth: float, height: float, with_front_back: bool) -> Mesh:
+    """The outlet lids (``outlet_lid_j`` and ``outlet_lid`` at z = 0 over each gap) and, if
+    asked, the ``front``/``back`` planes cut to the bottom's outline up to ``height``."""
+    mesh = Mesh.empty()
+    for j, (xl, xr) in enumerate(gaps):
+        lid = extrude_profile_y([(xl, 0.0), (xr, 0.0)], 0.0, depth, [f"outlet_lid_{j}"])
+        mesh = mesh + lid.with_group("outlet_lid")
+    if with_front_back:
+        outline = [(0.0, height)]
+        for line in polylines:
+            outline += [p for p in line if math.dist(p, outline[-1]) > 1e-12]
+        outline.append((width, height))
+        mesh = mesh + _planar_polygon_y(outline, 0.0, "front") + _planar_polygon_y(outline, depth, "back").flipped()
+    return mesh
 
 
 def paneled_box(width: float, height: float, orifice_diameter: float,
@@ -468,13 +476,5 @@ def slot_silo_from_profile(width: float, depth: float, height: float, polylines,
     left = extrude_profile_y([(0.0, height), (0.0, z_left)], 0.0, depth, ["wall_left"])
     right = extrude_profile_y([(width, z_right), (width, height)], 0.0, depth, ["wall_right"])
     mesh = mesh + left.with_group("wall_band_0") + right.with_group("wall_band_0")
-    for j, (xl, xr) in enumerate(gaps):
-        lid = extrude_profile_y([(xl, 0.0), (xr, 0.0)], 0.0, depth, [f"outlet_lid_{j}"])
-        mesh = mesh + lid.with_group("outlet_lid")
-    if with_front_back:
-        outline = [(0.0, height)]
-        for line in polylines:
-            outline += [p for p in line if math.dist(p, outline[-1]) > 1e-12]
-        outline.append((width, height))
-        mesh = mesh + _planar_polygon_y(outline, 0.0, "front") + _planar_polygon_y(outline, depth, "back").flipped()
+    mesh = mesh + _lids_and_faces(polylines, gaps, width, depth, height, with_front_back)
     return _equal_length_bottom_segments(mesh, polylines, depth, n_segments)
