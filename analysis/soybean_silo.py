@@ -1685,6 +1685,14 @@ def build_tube(runs) -> dict:
     return dict(study="tube", runs=rows, cpu_time_s=float(sum(c["cpu_time_s"] for c in cases)))
 
 
+def tube_study_key(r: dict) -> str:
+    """The report key of a tube-study row, from its physics: grain scale, bore in grain
+    sizes, filled through the tube or poured over it (stable while the table's other
+    columns change)."""
+    how = "filled" if r["tubular_filling"] else "poured"
+    return f"tube_study_x{r['coarse_grain_factor']:g}_bore{r['tube_bore_over_grain']:.1f}d_{how}"
+
+
 def tube_report_rows(study: dict) -> list:
     rows = []
     for r in study["runs"]:
@@ -1692,7 +1700,7 @@ def tube_report_rows(study: dict) -> list:
         rows.append(P.row(
             f"tube study: x{r['coarse_grain_factor']:g} grains, bore {r['tube_bore_over_grain']:.1f} d, holes "
             f"{r['tube_hole_over_grain']:.1f} d, {'filled through the tube' if r['tubular_filling'] else 'poured over it'}",
-            PAPER["tube_contents_flow"], None, headline=f"tube_study_{r['state_id'][:8]}",
+            PAPER["tube_contents_flow"], None, headline=tube_study_key(r),
             ours_text=f"contents left: {left if left is None else round(left, 3)}; regime {r.get('flow_regime')}; "
                       f"γ {r.get('gamma_at_static_max_band')}",
             holds=None if left is None else left >= TUBE_CONTENTS_LEFT_MIN,

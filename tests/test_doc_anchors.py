@@ -15,8 +15,8 @@ The headline keys are collected without running YADE:
   ``tests/data/refactor_baseline/`` and the stored study summaries of ``docs/studies/``
   (their report rows are rebuilt here by the study's own ``report_rows``): every row of
   them with a paper value must be in the list;
-* the tube study's ``tube_study_<state_id[:8]>`` keys from its table (the state_ids the
-  driver gives those rows, ``pipeline.study_state_ids``).
+* the tube study's keys from its table: each row's parameters (as the driver builds them)
+  through ``analysis.soybean_silo.tube_study_key``.
 """
 import json
 import os
@@ -50,7 +50,19 @@ _VIB_D_REF = ("32", "35", "40", "47", "55")
 
 
 def _tube_study():
-    return tuple("tube_study_" + i[:8] for i in pipeline.study_state_ids("soybean_silo", "tube"))
+    from analysis import soybean_silo as ss
+    from silolib.params import params_for_level
+    from silolib.tables import RUN_COLUMNS, read_table, study_table
+    _, rows, _ = read_table(study_table("soybean_silo", "tube"))
+    keys = []
+    for row in rows:
+        phys = {k: v for k, v in row.items() if not k.startswith("!") and k not in RUN_COLUMNS}
+        p = params_for_level("soybean_silo", row["level"], phys)
+        grain = max(p.grain_length_m, p.grain_width_m) * p.coarse_grain_factor
+        keys.append(ss.tube_study_key(dict(coarse_grain_factor=p.coarse_grain_factor, tubular_filling=p.tubular_filling,
+                                           tube_bore_over_grain=p.tube_diameter_m / grain)))
+    assert len(set(keys)) == len(keys), f"tube study keys not unique: {keys}"
+    return tuple(keys)
 
 
 HEADLINES = {
@@ -104,7 +116,7 @@ HEADLINES = {
         '"tube_passable"': NO_PAPER,
         '"discharge_time_ratio"': ("discharge_time_ratio",),
         "f\"halfstep_{_key(pr['tube'])}\"": NO_PAPER,
-        "f\"tube_study_{r['state_id'][:8]}\"": _tube_study(),
+        "tube_study_key(r)": _tube_study(),
     },
     "silo_bottoms_2d": {
         'f"{key}_{which}"': tuple(f"{k}_{w}" for k in ("pressure_static", "pressure_discharge", "max_segment_pressure")
