@@ -498,18 +498,19 @@ def test_slurm_cluster_smoke_level_cancel_requeue_collect_resubmit(cluster, tmp_
     from silolib.params import scenarios
     from yade_scripts.driver import plan_jobs
     planned = plan_jobs(scenarios(), "smoke", str(tmp_path / "plan"), False)
+    n_tables = len({j.scenario for j in planned})        # one job array per smoke table
     t0 = time.time()
     res = run_all(cluster, ["--scheduler", "slurm", "--level", "smoke", "--time", "00:30:00", "--out", str(out)])
     assert res.returncode == 0, res.stdout + res.stderr
-    assert f"{len(planned)} rows: 0 complete, 0 already queued, {len(planned)} to submit as 4 job array(s)" \
+    assert f"{len(planned)} rows: 0 complete, 0 already queued, {len(planned)} to submit as {n_tables} job array(s)" \
         in res.stdout
     for j in planned:                                   # each row's estimated CPU-hours, before submitting
         assert any(j.params.state_id in l and j.scenario in l for l in res.stdout.splitlines())
-    assert len(slurm.submissions(str(out))) == 4
+    assert len(slurm.submissions(str(out))) == n_tables
     # submitting again while the arrays are queued adds nothing
     again = run_all(cluster, ["--scheduler", "slurm", "--level", "smoke", "--out", str(out)])
     assert again.returncode == 0 and "nothing to submit" in again.stdout, again.stdout
-    assert len(slurm.submissions(str(out))) == 4
+    assert len(slurm.submissions(str(out))) == n_tables
 
     pea = _submission_of(out, "pea_silo")
     rows = {r["description"]: r for r in pea["rows"]}

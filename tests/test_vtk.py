@@ -186,10 +186,11 @@ def test_snapshots_change_no_physics(vibrating, tmp_path):
     plain = finished_run("vibrating_silo", tmp_path, VIB_SETS, None)
     assert plain.state_id == rec.state_id
     assert "vtk_dir" not in plain.attrs and not os.path.exists(tmp_path / "vibrating_silo" / "vtk")
+    # NaN marks an empty profile bin in both runs: equal there too
     for name in rec.time_series:
-        assert np.array_equal(plain.series(name), rec.series(name)), name
+        assert np.array_equal(plain.series(name), rec.series(name), equal_nan=True), name
     for name in rec.fields:
-        assert np.array_equal(plain.fields[name].data, rec.fields[name].data), name
+        assert np.array_equal(plain.fields[name].data, rec.fields[name].data, equal_nan=True), name
 
 
 def test_wet_pea_snapshots_count_bridges(pea_wet):

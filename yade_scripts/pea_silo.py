@@ -220,17 +220,23 @@ def main(ctx):
     grains = [i for i in grains if O.bodies[i] is not None]
     ctx.guard.grain_ids = grains
     ctx.set_particle_count(len(grains))
-    ctx.run_phase("relax", duration_s=0.05)
+    # the load on the bottom before opening: -F_z of the hopper walls and the lid over the bed
+    # weight (a bed hanging on its walls has < 1); all walls together carry the whole weight.
+    # Read from the forces at the relax phase's end (a resumed run has no forces there: the
+    # values come back from that phase's end checkpoint)
+    load_attrs = {}
+    ctx.keep_state(load_before_open=load_attrs)
+
+    def measure_load_before_open():
+        weight = float(sum(O.bodies[i].state.mass for i in grains)) * GRAVITY
+        fz = {name: float(group_force(ids)[2]) for name, ids in walls.items()}
+        load_attrs.update(bottom_load_fraction_at_open=-(fz["bottom"] + fz["outlet_lid"]) / weight,
+                          wall_load_fractions_at_open={k: -v / weight for k, v in fz.items()})
+
+    ctx.run_phase("relax", duration_s=0.05, at_end=measure_load_before_open)
     bed_mass = float(sum(O.bodies[i].state.mass for i in grains))
     initial_positions = np.array([tuple(O.bodies[i].state.pos) for i in grains])
     initial_radii = np.array([O.bodies[i].shape.radius for i in grains])
-
-    # the load on the bottom before opening: -F_z of the hopper walls and the lid over the bed
-    # weight (a bed hanging on its walls has < 1); all walls together carry the whole weight
-    weight = bed_mass * GRAVITY
-    fz = {name: float(group_force(ids)[2]) for name, ids in walls.items()}
-    load_attrs = dict(bottom_load_fraction_at_open=-(fz["bottom"] + fz["outlet_lid"]) / weight,
-                      wall_load_fractions_at_open={k: -v / weight for k, v in fz.items()})
 
     # ---- discharge ---------------------------------------------------------------------
     lid = list(faces["outlet_lid"])

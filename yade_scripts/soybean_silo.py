@@ -445,7 +445,7 @@ def main(ctx):
     ctx.add_samplers(samplers_)
 
     # changed while phases run (pour, snapshots, RNG of the placements): saved with the checkpoints
-    ctx.keep_state(rng=rng, grains=grains, member_ids=member_ids, snaps=snaps, pour=pour)
+    ctx.keep_state(rng=rng, grains=grains, member_ids=member_ids, snaps=snaps, pour=pour, rings=rings)
 
     # ---- filling: pour (then settle), or the heap-shaped lattice falls and settles -----------
     fill_complete = True
@@ -463,6 +463,7 @@ def main(ctx):
     # longest settle; the feed pipe of a tubular fill goes once the bed is at rest
     t_fill_end = O.time
     rest = RestWindow(p.rest_ke_per_grain_J, p.rest_max_speed_m_s, p.rest_hold_s)
+    ctx.keep_state(rest=rest)   # the settle's until is a closure: its window is kept here
 
     def at_rest():
         ke, vmax, n = grain_motion()

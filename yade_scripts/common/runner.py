@@ -580,9 +580,16 @@ class RunContext:
                          f"{rate:.0f} steps/s, ETA <= {eta:.0f} s\n")
         sys.stderr.flush()
 
-    def run_phase(self, name: str, duration_s: float, until=None, min_duration_s: float = 0.0):
+    def run_phase(self, name: str, duration_s: float, until=None, min_duration_s: float = 0.0, at_end=None):
         """Run until ``duration_s`` of simulated time passes or ``until()`` is true
-        (checked every hook period after ``min_duration_s``).  Returns the reason."""
+        (checked every hook period after ``min_duration_s``).  Returns the reason.
+
+        ``at_end()``, if given, is called once the phase has ended, before its end
+        checkpoint is written: the place to read forces or interactions of the phase's
+        final state into registered state (``keep_state``).  A loaded checkpoint has no
+        forces until its next step, so code after ``run_phase`` must not read them; a
+        resumed run skips ``at_end`` of a completed phase and gets its values back from
+        that phase's end checkpoint."""
         O = yade.wrapper.Omega()
         if self.settings.level == "smoke" and not O.trackEnergy:
             O.trackEnergy = True   # energy budget of the smoke runs (reported in the run file)
@@ -622,6 +629,8 @@ class RunContext:
             raise self.error
         if self.guard is not None:
             self.guard.check(force=True)   # every phase ends on a checked state
+        if at_end is not None:
+            at_end()
         entry = dict(name=name, t_start_s=self.phase["t0"], t_end_s=O.time,
                      reason=self.phase["reason"] if not self.truncated else "max_steps")
         if O.trackEnergy:
