@@ -578,6 +578,6 @@ def test_slurm_cluster_smoke_level_cancel_requeue_collect_resubmit(cluster, tmp_
             ga, gb = getattr(a, group), getattr(b, group)
             assert sorted(ga) == sorted(gb)
             for name in ga:
-                assert np.array_equal(ga[name].data, gb[name].data), (path, name)
+                assert np.array_equal(ga[name].data, gb[name].data, equal_nan=True), (path, name)   # NaN: an empty profile bin
     print(f"\n[slurm test] arrays with cancel + requeue {t_arrays:.0f} s, resubmission {t_resubmit:.0f} s, "
           f"whole flow {time.time() - t0:.0f} s")
