@@ -5,7 +5,10 @@ previous analysis code wrote for the same runs (tests/data/refactor_baseline/, m
 deterministic at one thread).  pea_silo's file was made again after its runs were made
 to continue until the last grain is out (a longer record of the same physics: the
 discharged fraction and the summary's early-warning layout changed; the new analysis
-gives the old numbers exactly on the old run files).  Keys added since are allowed; cost and bookkeeping keys
+gives the old numbers exactly on the old run files).  soybean_silo's file was made again
+at commit bfa8cfd, after its smoke scene changed physics on purpose (wall-ring mesh, fill
+settled to a rest criterion, issue 18): the refactor was proven on the old one, and the
+file now guards the new scene's numbers.  Keys added since are allowed; cost and bookkeeping keys
 (CPU time, throughput, figure paths, report text) are not compared.  A scenario whose
 smoke physics changed since (other state_ids) is skipped by name: regenerate its
 baseline only with a reason."""
