@@ -18,7 +18,7 @@ import os
 
 from analysis import io, paper, scenario as api
 from silolib.params import params_for_level, scenarios
-from silolib.tables import RUN_COLUMNS, read_table, study_table
+from silolib.tables import RUN_COLUMNS, level_table, read_table, study_table
 
 STUDY_STORE = "studies"   # docs/studies/<scenario>_<study>.json
 
@@ -257,7 +257,10 @@ def store_reference(out_root: str, scenario: str, stored_on: str, commit: str) -
     if s is None or s["level"] != REFERENCE_LEVEL:
         raise ValueError(f"{io.summary_path(out_root, scenario)}: no {REFERENCE_LEVEL}-level summary to store "
                          f"(found level {None if s is None else s['level']!r})")
-    s = dict(s, stored_on=stored_on, stored_commit=commit)
+    table = level_table(scenario, REFERENCE_LEVEL)
+    n_rows = len(read_table(table)[1]) if os.path.exists(table) else None
+    # a reference run stopped before its table's last row is stored as what it is: partial
+    s = dict(s, stored_on=stored_on, stored_commit=commit, table_rows=n_rows)
     s.pop("figures", None)
     target = stored_reference_path(scenario)
     os.makedirs(os.path.dirname(target), exist_ok=True)
@@ -276,6 +279,9 @@ def load_reference(out_root: str, scenario: str):
     if s is None:
         return None
     paper.check_rows(s["report"], path)
+    partial = ""
+    if s.get("table_rows") and s.get("n_runs") is not None and s["n_runs"] < s["table_rows"]:
+        partial = f"; partial: {s['n_runs']} of the table's {s['table_rows']} rows run"
     s["source"] = (f"docs/{STUDY_STORE}/{scenario}_{REFERENCE_LEVEL}.json (measured {s.get('stored_on', '?')}, "
-                   f"commit {s.get('stored_commit', '?')})")
+                   f"commit {s.get('stored_commit', '?')}{partial})")
     return s

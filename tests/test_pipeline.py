@@ -116,3 +116,34 @@ def test_dry_run_lists_runs_and_refuses_contradictions(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "yade_scripts.driver", "--dry-run", "--redraw"], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--dry-run" in bad.stderr
+
+
+def test_reference_summary_round_trip_says_when_it_is_partial(tmp_path, monkeypatch):
+    """store_reference keeps a reference folder's summary with the table's row count;
+    load_reference from another folder shows it and names a run that stopped early."""
+    import json
+    from analysis import io, pipeline
+    from silolib.tables import level_table, read_table
+    monkeypatch.setattr(io, "stored_dir", lambda kind: str(tmp_path / "docs" / kind))
+    scen = "vibrating_silo"
+    n_table = len(read_table(level_table(scen, "reference"))[1])
+    row = paper.row("M_s [kg]", None, 0.0226, headline="janssen_static")
+    ref_out = tmp_path / "ref"
+    os.makedirs(ref_out / scen)
+    (ref_out / scen / "summary.json").write_text(json.dumps(
+        dict(scenario=scen, level="reference", n_runs=2, report=[row])))
+    path = pipeline.store_reference(str(ref_out), scen, "2026-12-17", "abc1234")
+    stored = json.load(open(path))
+    assert stored["table_rows"] == n_table and stored["stored_commit"] == "abc1234" and "figures" not in stored
+    got = pipeline.load_reference(str(tmp_path / "quick"), scen)
+    assert f"partial: 2 of the table's {n_table} rows run" in got["source"]
+    assert got["report"][0]["headline"] == "janssen_static"
+    # a complete reference says nothing of the kind
+    (ref_out / scen / "summary.json").write_text(json.dumps(
+        dict(scenario=scen, level="reference", n_runs=n_table, report=[row])))
+    pipeline.store_reference(str(ref_out), scen, "2026-12-17", "abc1234")
+    assert "partial" not in pipeline.load_reference(str(tmp_path / "quick"), scen)["source"]
+    # a quick folder is not a reference to store
+    (ref_out / scen / "summary.json").write_text(json.dumps(dict(scenario=scen, level="quick", n_runs=1, report=[row])))
+    with pytest.raises(ValueError, match="no reference-level summary"):
+        pipeline.store_reference(str(ref_out), scen, "2026-12-17", "abc1234")
