@@ -4,10 +4,11 @@
 # run_tests.sh.
 # python3-mpmath: extended-precision reference of the fractional solver's tests.
 # chromium (tests only): renders REPORT.html in a real browser; python3-vtk9 (tests only):
-# VTK's own XML reader checks the ParaView snapshots.
+# VTK's own XML reader checks the ParaView snapshots; python3-pytest-xdist (tests only): the
+# test files run on both cores (half the wall time of the suite).
 PKGS="yade python3-numpy python3-scipy python3-matplotlib python3-h5py"
 if [ "${1:-}" = "--tests" ]; then
-  PKGS="$PKGS python3-pytest python3-mpmath chromium python3-vtk9"
+  PKGS="$PKGS python3-pytest python3-pytest-xdist python3-mpmath chromium python3-vtk9"
 fi
 missing=""
 for p in $PKGS; do
