@@ -10,8 +10,9 @@ Inputs (``--threads-json``, the output of ``mpi_scaling.py threads``, only print
 * full-level work and serial throughput: docs/soybean_silo.md (2.6e10 clump-steps at
   0.43–1.1e5 clump-steps/s), docs/silo_bottoms_2d.md (6.6e10 particle-steps at 1.0e6/s),
   docs/vibrating_silo.md (7.6e10–1.6e11 particle-steps at 5.0–6.3e5/s);
-* OpenMP: the -j2/-j1 speed-up S2 measured on a quiet machine (docs/soybean_silo.md: clumps
-  1.69; docs/vibrating_silo.md: ViscEl spheres, "a second thread adds ~10 %"), extrapolated with Amdahl's law: the parallel fraction
+* OpenMP: the -j2/-j1 speed-up S2 measured on this quiet 2-core machine by
+  ``benchmarks/threads.py --reps 3`` (2026-12-17, medians: clumps 1.71, ViscEl discs 1.55,
+  moving-facet spheres 1.59; docs/SCALING.md), extrapolated with Amdahl's law: the parallel fraction
   p = 2 (1 − 1/S2) from the two points, S(T) = 1 / ((1 − p) + p / T);
 * MPI: time per step T(P) = T1 (1 + g) / P + t0, T1 = serial time per step (particles /
   throughput), P workers (ranks − 1: mpy's rank 0 holds only the walls), g the work
@@ -24,12 +25,12 @@ import json
 # name: (particle-steps of the full level (low, high), serial particle-steps per CPU s (low, high),
 #        mean particles per step, scene supported by mpy 2023.02a?, OpenMP S2 (quiet machine), source)
 FULL_LEVELS = {
-    "soybean_silo (one case)": ((2.6e10, 2.6e10), (0.43e5, 1.1e5), 5.8e4, False, 1.69,
-                                "docs/soybean_silo.md: 2.6e10 clump-steps; S2 from its throughput benchmark"),
-    "silo_bottoms_2d (one bottom, 100 s)": ((6.6e10, 6.6e10), (1.0e6, 1.0e6), 7500, True, 1.10,
-                                            "docs/silo_bottoms_2d.md: 7500 x 100 s / 1.135e-5 s; S2 of ViscEl spheres"),
-    "vibrating_silo (one row)": ((7.6e10, 1.6e11), (5.0e5, 6.3e5), 3.5e4, False, 1.10,
-                                 "docs/vibrating_silo.md: 7.6e10-1.6e11 particle-steps; S2 'a second thread ~10 %'"),
+    "soybean_silo (one case)": ((2.6e10, 2.6e10), (0.43e5, 1.1e5), 5.8e4, False, 1.71,
+                                "docs/soybean_silo.md: 2.6e10 clump-steps; S2 of its clumps, benchmarks/threads.py"),
+    "silo_bottoms_2d (one bottom, 100 s)": ((6.6e10, 6.6e10), (1.0e6, 1.0e6), 7500, True, 1.55,
+                                            "docs/silo_bottoms_2d.md: 7500 x 100 s / 1.135e-5 s; S2 of its discs"),
+    "vibrating_silo (one row)": ((7.6e10, 1.6e11), (5.0e5, 6.3e5), 3.5e4, False, 1.59,
+                                 "docs/vibrating_silo.md: 7.6e10-1.6e11 particle-steps; S2 of its moving-facet scene"),
 }
 CORES_PER_NODE = 32
 MIN_PER_WORKER = 1000      # particles per MPI worker kept at least (the measured duplication was at 1250)
