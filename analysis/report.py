@@ -17,6 +17,8 @@ import os
 import re
 
 from analysis import io, paper, pipeline, speed_error
+from silolib.params.base import LEVELS
+from silolib.tables import level_table
 
 VERDICT_CLASS = {paper.REPRODUCED: "ok", paper.NOT_REPRODUCED: "bad", paper.NO_PAPER_VALUE: "none",
                  paper.NOT_RESOLVED: "unres"}
@@ -192,13 +194,20 @@ def _short(v, n: int = 90) -> str:
     return t if len(t) <= n else t[: n - 1] + "…"
 
 
+def no_summary_text(scenario: str) -> str:
+    """Why a scenario has no numbers here: no completed run, and the levels it has tables
+    for (a scenario may have no table at the level this folder ran)."""
+    have = [lvl for lvl in LEVELS if os.path.exists(level_table(scenario, lvl))]
+    return f"no completed run here (its level tables: {', '.join(have) or 'none'})"
+
+
 def grid_block(out_root: str, entries) -> list:
     """The verdict grid: one row per scenario, one cell per headline row of its table
     (verdict, this folder's number, the reference level's number where stored)."""
     rows = []
     for name, summary, ref in entries:
         if summary is None:
-            rows.append((name, [("no summary (no completed run)", "")]))
+            rows.append((name, [(no_summary_text(name), "")]))
             continue
         refs = _reference_by_headline(ref)
         cells = []
@@ -358,7 +367,7 @@ def build_report(out_root: str, names) -> list[str]:
                             f"{'—' if pss is None else f'{pss:.3g}'} particle-steps/s "
                             f"(machine: {os.cpu_count()} cores)."))
         if summary is None:
-            blocks.append(("p", "No summary.json (no completed run stored)."))
+            blocks.append(("p", f"No summary.json: {no_summary_text(s)}."))
         else:
             if summary["report"]:
                 blocks += table_block(out_root, s, summary, ref)
@@ -414,7 +423,7 @@ def readme_tables(out_root: str, names) -> str:
     for s in names:
         summary = load_summary(out_root, s)
         if summary is None:
-            out += [f"### `{s}`", "", "No results stored.", ""]
+            out += [f"### `{s}`", "", f"No results: {no_summary_text(s)}.", ""]
             continue
         ref = pipeline.load_reference(out_root, s)
         refs = _reference_by_headline(ref) if ref and ref.get("source") != "this results folder" else {}

@@ -147,3 +147,9 @@ def test_reference_summary_round_trip_says_when_it_is_partial(tmp_path, monkeypa
     (ref_out / scen / "summary.json").write_text(json.dumps(dict(scenario=scen, level="quick", n_runs=1, report=[row])))
     with pytest.raises(ValueError, match="no reference-level summary"):
         pipeline.store_reference(str(ref_out), scen, "2026-12-17", "abc1234")
+
+
+def test_report_says_which_levels_a_scenario_without_runs_has():
+    from analysis import report
+    text = report.no_summary_text("pea_cohesion_test")
+    assert "smoke" in text and "reference" in text and "quick" not in text
