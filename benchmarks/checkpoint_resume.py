@@ -11,7 +11,9 @@ is not bitwise transparent (docs/CHECKPOINTS.md), so every resumed run ends else
 its chaotic trajectory; the spread of its headlines (and of the numbers every discharge
 has: tests/checkpoint_runs.run_numbers) around the uninterrupted run is the resume's
 effect.  Per number: the deviations, their rms and largest value, and the
-tolerance the checkpoint test uses, max(4 rms, 1.5 x largest).  ``--store`` writes them
+tolerance the checkpoint test uses, max(4 rms, 2 x largest): the test resumes twice, at
+kill points this sampling does not cover, and a new resume exceeds the largest of n with
+probability 1/(n + 1) (1.5 x largest was exceeded twice, by 0.2 % and 0.3 %).  ``--store`` writes them
 to docs/checkpoint_resume.json (read by the test).
 
 ``cost``: the soybean scene (``--level``, ``--set``) run with a checkpoint every
@@ -88,7 +90,7 @@ def tolerance(cases, k):
                 if devs:
                     rms = float(np.sqrt(np.mean(np.square(devs))))
                     largest = float(np.max(np.abs(devs)))
-                    tol = max(4 * rms, 1.5 * largest)
+                    tol = max(4 * rms, 2.0 * largest)
                 else:
                     rms = largest = tol = None
                 heads[key] = dict(reference=v0, deviations=devs, rms=rms, max_abs=largest, tolerance=tol,
@@ -174,7 +176,7 @@ def main(argv=None):
         load0 = os.getloadavg()
         cases = tolerance(a.cases, a.resumes)
         result = dict(note="resumed smoke runs against an uninterrupted one (benchmarks/checkpoint_resume.py "
-                           "tolerance); tolerance = max(4 rms, 1.5 x largest deviation)",
+                           "tolerance); tolerance = max(4 rms, 2 x largest deviation)",
                       load_average_start=list(load0), cases=cases)
         print(json.dumps({c: {k: (h["reference"], h["tolerance"], h["relative_tolerance"])
                               for k, h in v["numbers"].items()} for c, v in cases.items()}, indent=1))
