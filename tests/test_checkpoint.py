@@ -284,7 +284,8 @@ def test_resumed_run_headlines_within_the_measured_tolerance(killed_and_resumed,
         if ref[key] is None or v is None:     # undefined at smoke level (e.g. no emptying time of a wet bed)
             assert (ref[key] is None and v is None) or m["undefined_in_one_run"] > 0, (key, ref[key], v)
             continue
-        assert abs(v - ref[key]) <= m["tolerance"], \
+        # a measured tolerance of 0 (every resume gave the same number) still allows round-off
+        assert abs(v - ref[key]) <= m["tolerance"] + 1e-9 * max(1.0, abs(ref[key])), \
             f"{r['case']} {key}: resumed {v:.6g}, uninterrupted {ref[key]:.6g}, tolerance {m['tolerance']:.3g}"
 
 
