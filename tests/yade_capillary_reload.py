@@ -22,6 +22,7 @@ from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
                           Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys, Law2_ScGeom_ViscElCapPhys_Basic,
                           ViscElCapMat)
 
+from silolib import materials  # noqa: E402
 from yade_scripts.common import checkpoint  # noqa: E402
 
 O = yade.wrapper.Omega()
@@ -44,7 +45,8 @@ def build():
                                  [Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys()],
                                  [Law2_ScGeom_ViscElCapPhys_Basic(label="capillaryLaw")]),
                  NewtonIntegrator(gravity=(0, 0, 0))]
-    O.dt = 1e-5
+    # 0.04 of the linear critical step sqrt(m/kn) of one grain on its kn = 1e4 N/m spring
+    O.dt = 0.04 * materials.linear_critical_timestep(1000 * 4 / 3 * 3.141592653589793 * 0.005 ** 3, 1e4)
 
 
 def law():

@@ -10,6 +10,7 @@ from yade import utils  # noqa: E402
 from yade.wrapper import ViscElMat  # noqa: E402
 
 from analysis import io  # noqa: E402
+from silolib import materials  # noqa: E402
 from silolib.constants import GRAVITY  # noqa: E402
 from yade_scripts.common.engines import engine_list  # noqa: E402
 from yade_scripts.common.runner import run_scene  # noqa: E402
@@ -23,7 +24,8 @@ def main(ctx):
            for k in range(p.n_spheres)]
     O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=mat))
     O.engines = engine_list("linear", gravity=(0.0, 0.0, -GRAVITY), hook_period=10)
-    O.dt = 1e-4
+    # 0.15 of the linear critical step sqrt(m/kn) of one sphere on its kn = 1e4 N/m spring
+    O.dt = 0.15 * materials.linear_critical_timestep(O.bodies[ids[0]].state.mass, 1e4)
     ctx.set_particle_count(len(ids))
     ctx.add_samplers({"mean_height": (lambda: float(np.mean([O.bodies[i].state.pos[2] for i in ids])), "m",
                                       "mean height of the sphere centres")})
