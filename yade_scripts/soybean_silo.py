@@ -513,6 +513,8 @@ def main(ctx):
     # discharge of the reference level (the mass->funnel change at ~2.6 kg)
     target = run.get("discharge_target_mass_kg")
     reached = dict(target=False)
+    # the discharge's until is a closure: the stop rule's exit window and the target flag are kept here
+    ctx.keep_state(stop=stop, reached=reached)
 
     def discharge_over():
         if stop.until():

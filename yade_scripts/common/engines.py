@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import yade
-from yade import utils
+from yade import _utils, utils
 from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop, GlobalStiffnessTimeStepper,
                           NewtonIntegrator, PyRunner, Bo1_Sphere_Aabb, Bo1_Facet_Aabb,
                           Ig2_Sphere_Sphere_ScGeom, Ig2_Facet_Sphere_ScGeom,
@@ -18,6 +18,7 @@ from yade.wrapper import (ForceResetter, InsertionSortCollider, InteractionLoop,
 
 from silolib import materials, particles
 from silolib.constants import GRAVITY
+from yade_scripts.common.scans import ScanSkipper
 
 CONTACT_LAWS = ("linear", "capillary", "hertz_mindlin")
 WALL_DENSITY_KG_M3 = 1000.0   # the walls are fixed facets: their mass is never used
@@ -206,6 +207,22 @@ def bodies_in_scene(ids, bodies=None):
             yield i, b
 
 
+#: half-width of a box that is unbounded in practice [m]
+UNBOUNDED_M = 1e300
+
+
+def count_inside(lo, hi) -> int:
+    """Bodies of the scene of every kind (grains, clump members, facets) whose centre lies
+    strictly inside the axis-aligned box ``(lo, hi)`` [m]: one pass in C++ (YADE's
+    ``coordsAndDisplacements``), about 70x cheaper than a Python loop over 2 000 bodies."""
+    return len(_utils.coordsAndDisplacements(2, (tuple(lo), tuple(hi)))[0])
+
+
+def count_bodies() -> int:
+    """Bodies in the scene (erased ones not counted), in one C++ pass."""
+    return len(_utils.coordsAndDisplacements(2)[0])
+
+
 def group_force(ids) -> np.ndarray:
     """Sum of the contact forces [N] on the bodies ``ids`` (e.g. the facets of one group)."""
     O = omega()
@@ -238,6 +255,9 @@ class Outflow:
         self.n_created = len(self.grain_ids)
         self.n_forgotten = 0
         self.n_uncounted_exits = 0   # left before counting started (e.g. during filling)
+        # before the outlet opens nothing is expected below its plane: the scan is skipped
+        # while no more bodies are there than static ones (counted in C++)
+        self.skipper = ScanSkipper()
 
     def add(self, ids):
         """Track grains created after construction (e.g. poured in increments)."""
@@ -284,10 +304,17 @@ class Outflow:
         O = omega()
         gone = []
         z_outlet, z_exit, passed = self.z_outlet, self.z_exit, self.passed_outlet_plane
+        below = None
+        if not self.counting:    # counting: the stream below the outlet is scanned every call
+            below = count_inside((-UNBOUNDED_M,) * 3, (UNBOUNDED_M, UNBOUNDED_M, z_outlet))
+            if self.skipper.skip(below):
+                return
+        n_below = 0
         for i, b in bodies_in_scene(self.grain_ids, O.bodies):
             pos = b.state.pos
             z = pos[2]
             if z < z_outlet:
+                n_below += 1
                 passed.add(i)
                 if self.counting and i not in self.cross_time:
                     self.cross_time[i] = O.time
@@ -305,3 +332,8 @@ class Outflow:
                 self.exit_x.append(x)
             else:
                 self.n_uncounted_exits += 1
+        if below is not None:
+            if gone:     # erased clumps took their members out of the region: count again next call
+                self.skipper.others = None
+            else:
+                self.skipper.scanned(below, n_below)

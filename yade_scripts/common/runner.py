@@ -51,7 +51,8 @@ from yade_scripts.common import vtk
 from silolib.params import RunSettings, params_for_level, scenario_params
 from silolib.tables import batch_row_from_env, table_row
 from yade_scripts.common import checkpoint as ckpt
-from yade_scripts.common.engines import bodies_in_scene
+from yade_scripts.common.engines import bodies_in_scene, count_bodies, count_inside
+from yade_scripts.common.scans import ScanSkipper
 
 REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -792,6 +793,9 @@ class BlowUpGuard:
         self.period = int(period)
         self.exempt = set()   # grains that left through the outlet (set by the run loop)
         self._n = 0
+        # the box loop runs only when more bodies are outside the box than static ones
+        # (counted in C++; a NaN position is outside)
+        self.skipper = ScanSkipper()
 
     def check(self, force: bool = False):
         self._n += 1
@@ -814,12 +818,21 @@ class BlowUpGuard:
         if self.box is not None and self.grain_ids is not None:
             lo, hi = self.box
             (x0, y0, z0), (x1, y1, z1) = lo, hi
+            # the C++ count is strict at the faces, the loop below inclusive: a grain exactly
+            # on a face counts as outside here and makes the loop run
+            outside = count_bodies() - count_inside(lo, hi)
+            if not force and self.skipper.skip(outside):
+                return
             below, exempt = self.allowed_below_z, self.exempt
+            n_out = 0
             for i, b in bodies_in_scene(self.grain_ids, O.bodies):
                 p = b.state.pos
                 x, y, z = p[0], p[1], p[2]
-                if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1:
+                if x0 < x < x1 and y0 < y < y1 and z0 < z < z1:
                     continue                      # inside (false for NaN)
+                n_out += 1
+                if x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1:
+                    continue                      # on a face: inside
                 if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
                     raise BlowUp(f"grain {i}: position is NaN at t={O.time:.6g} s (iter {O.iter})")
                 if z < below or i in exempt:
@@ -827,6 +840,7 @@ class BlowUpGuard:
                 raise BlowUp(f"grain {i} escaped the walls at t={O.time:.6g} s (iter {O.iter}): position "
                              f"({x:.4g}, {y:.4g}, {z:.4g}) m outside the box "
                              f"{tuple(lo)}–{tuple(hi)} m (gap in a wall, or pushed through one)")
+            self.skipper.scanned(outside, n_out)
 
     def _bodies(self, O):
         ids = self.grain_ids if self.grain_ids is not None else range(len(O.bodies))
