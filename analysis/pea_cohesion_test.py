@@ -342,6 +342,9 @@ def report_rows(curve, cal) -> list:
                                    f"{r['bulk_cohesion_Pa']:.0f} Pa at γ = {r['gamma_N_per_m']:.3g} N/m "
                                    f"({r['ratio']:.2f} × c_max)"),
                         headline="rumpf_cohesion_at_cmax",
+                        resolved=r["bulk_cohesion_Pa"] is not None,
+                        not_resolved_why="c(γ) was not measured up to Rumpf's γ for c_max (no Mohr–Coulomb fit "
+                                         "there)",
                         note="Rumpf's relation (ε = 0.40) maps c_max to this γ in pea_silo; the ratio is how far the "
                              "DEM material is from the cohesion it was meant to have"))
     return rows

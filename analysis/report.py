@@ -422,10 +422,17 @@ def readme_tables(out_root: str, names) -> str:
     out = []
     for s in names:
         summary = load_summary(out_root, s)
+        ref = pipeline.load_reference(out_root, s)
         if summary is None:
             out += [f"### `{s}`", "", f"No results: {no_summary_text(s)}.", ""]
+            if ref is not None:     # a scenario measured only at the reference level (a calibration)
+                out += [f"Stored reference level: {ref['source']}.", "",
+                        "| quantity | reference | verdict |", "|---|---|---|"]
+                out += ["| " + " | ".join(str(x).replace("|", "/").replace("\n", " ")
+                                          for x in (r["quantity"], _fmt(r.get("ours")), r["verdict"])) + " |"
+                        for r in ref["report"]]
+                out.append("")
             continue
-        ref = pipeline.load_reference(out_root, s)
         refs = _reference_by_headline(ref) if ref and ref.get("source") != "this results folder" else {}
         c = pipeline.costs(io.completed_runs(out_root, s))
         out += [f"### `{s}` — details in `docs/{s}.md`", "",

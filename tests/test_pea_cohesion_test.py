@@ -194,6 +194,11 @@ def test_module_implements_the_scenario_interface():
     by = {r["headline"]: r for r in rows}
     assert by["rumpf_cohesion_at_cmax"]["verdict"] == "not reproduced"       # 600 Pa against 10.6 kPa
     assert "zero within" in by["bulk_cohesion_g0"]["note"]
+    # measured only below Rumpf's γ for c_max: that row has no number, so no verdict on it
+    short = [_curve_entry(0.0, 5.0), _curve_entry(3.97, 130.0)]
+    by = {r["headline"]: r for r in ct.report_rows(short, ct.calibration(short))}
+    assert by["rumpf_cohesion_at_cmax"]["verdict"] == paper.NOT_RESOLVED
+    assert "not measured" in by["rumpf_cohesion_at_cmax"]["not_resolved_why"]
 
 
 @pytest.mark.parametrize("name", ["smoke", "reference"])

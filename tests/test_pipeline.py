@@ -153,3 +153,23 @@ def test_report_says_which_levels_a_scenario_without_runs_has():
     from analysis import report
     text = report.no_summary_text("pea_cohesion_test")
     assert "smoke" in text and "reference" in text and "quick" not in text
+
+
+def test_readme_shows_a_stored_reference_of_a_scenario_without_runs(tmp_path, monkeypatch):
+    """A scenario measured only at the reference level (a calibration) shows its stored
+    rows in the README tables; without a stored copy it says only that nothing ran."""
+    import json
+    from analysis import io, report
+    monkeypatch.setattr(io, "stored_dir", lambda kind: str(tmp_path / "docs" / kind))
+    scen = "pea_cohesion_test"
+    empty = tmp_path / "quick"
+    os.makedirs(empty)
+    assert "Stored reference level" not in report.readme_tables(str(empty), [scen])
+    row = paper.row("bulk cohesion c [Pa]", None, 157.0, ours_text="157 ± 41 Pa", headline="bulk_cohesion_g1.59")
+    os.makedirs(tmp_path / "docs" / "studies")
+    (tmp_path / "docs" / "studies" / f"{scen}_reference.json").write_text(json.dumps(
+        dict(scenario=scen, level="reference", n_runs=26, table_rows=42, stored_on="2026-12-17",
+             stored_commit="abc1234", report=[row])))
+    text = report.readme_tables(str(empty), [scen])
+    assert "Stored reference level" in text and "partial: 26 of the table's 42 rows run" in text
+    assert "| bulk cohesion c [Pa] | 157 ± 41 Pa | no paper value |" in text
