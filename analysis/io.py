@@ -177,6 +177,11 @@ def atomic_write(final_path: str):
     tmp = atomic_path(final_path)
     try:
         yield tmp
+        # mkstemp makes the file private (0600): give it the mode a plain open() would
+        umask = os.umask(0)
+        os.umask(umask)
+        if os.path.exists(tmp):
+            os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, final_path)
     except BaseException:
         if os.path.exists(tmp):

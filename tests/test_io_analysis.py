@@ -162,3 +162,11 @@ def test_report_refuses_stale_level(tmp_path):
     _summary(tmp_path, level="quick")
     with pytest.raises(ValueError, match="stale summary"):
         report.build_report(str(tmp_path), ["pea_silo"])
+
+
+def test_atomic_writes_get_the_mode_of_a_plain_open(tmp_path):
+    """Stored summaries are read by others: not the private 0600 of a temporary file."""
+    path = io.write_json(str(tmp_path / "s.json"), {"a": 1})
+    umask = os.umask(0)
+    os.umask(umask)
+    assert os.stat(path).st_mode & 0o777 == 0o666 & ~umask
