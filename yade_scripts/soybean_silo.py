@@ -447,11 +447,22 @@ def main(ctx):
     # changed while phases run (pour, snapshots, RNG of the placements): saved with the checkpoints
     ctx.keep_state(rng=rng, grains=grains, member_ids=member_ids, snaps=snaps, pour=pour, rings=rings)
 
+    def check_bookkeeping(after: str):
+        """The clump lists agree, also in a run resumed from checkpoints: every clump listed
+        once, as many as the outflow registered and, pouring, as were poured."""
+        distinct = len(set(grains))
+        poured = pour["n"] if pouring else len(grains)
+        if not len(grains) == distinct == outflow.n_created == poured:
+            raise RuntimeError(f"soybean bookkeeping after the {after}: {len(grains)} clumps listed ({distinct} "
+                               f"distinct), {outflow.n_created} registered with the outflow, {poured} poured "
+                               f"(t = {O.time:.6g} s, step {O.iter}{', resumed' if ctx.resumes else ''})")
+
     # ---- filling: pour (then settle), or the heap-shaped lattice falls and settles -----------
     fill_complete = True
     if pouring:
         t_fill = p.grain_mass_kg / p.pour_mass_rate_kg_s
         ctx.run_phase("fill", duration_s=1.25 * t_fill + 0.5, until=lambda: pour["n"] >= n_clumps)
+        check_bookkeeping("fill")
         labelled("pour").dead = True
         fill_complete = pour["n"] >= n_clumps
         if not grains:
@@ -473,6 +484,7 @@ def main(ctx):
     settle_max = run["settle_time_s"] if pouring else run["lattice_settle_time_s"]
     settle_reason = ctx.run_phase("settle", duration_s=settle_max,
                                   min_duration_s=POUR_SETTLE_MIN_S if pouring else 0.25, until=at_rest)
+    check_bookkeeping("settle")
     static_at_rest_start = settle_reason == "condition"
     settle_time = (rest.onset_s - t_fill_end) if static_at_rest_start else float("nan")
     if not static_at_rest_start:
@@ -486,6 +498,7 @@ def main(ctx):
     yade_mass = O.bodies[grains[0]].state.mass
     rings["keep"] = True
     ctx.run_phase("static", duration_s=run["static_time_s"])
+    check_bookkeeping("static phase")
     static_diag = wall_contact_diagnostics(O, set(ring_fid))
     pos0 = np.array([tuple(O.bodies[i].state.pos) for i in grains])
     mass0 = np.array([O.bodies[i].state.mass for i in grains])
