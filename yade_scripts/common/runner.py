@@ -467,8 +467,7 @@ class RunContext:
             if self._held is not None and O.iter >= self._held[0]:
                 ckpt.release_timesteppers(self._held[1])
                 self._held = None
-            if self._held is not None:
-                O.stopAtIter = self._held[0]
+            O.stopAtIter = self._held[0] if self._held is not None else 0
             O.run()
             O.wait()
             O.stopAtIter = 0
@@ -505,7 +504,7 @@ class RunContext:
         """Stop the simulation from a scene's own PyRunner (outside ``tick``): the
         running phase ends and ``run_phase`` raises ``error``."""
         self.error = error
-        yade.wrapper.Omega().pause()
+        stop_after_this_step(yade.wrapper.Omega())
 
     def tick(self):
         """Called by the PyRunner every hook period, in this order: count work, the tick
@@ -543,10 +542,10 @@ class RunContext:
                     self.truncated = True
                 if done:
                     self._phase_done = True
-                    O.pause()
+                    stop_after_this_step(O)
                 elif self._store is not None and self._checkpoint_due(O):
                     self._ckpt_request = True   # written by run_phase between two steps
-                    O.pause()
+                    stop_after_this_step(O)
         except Exception as e:  # stop the simulation, re-raised in run_phase
             self.stop_with(e)
 
@@ -764,6 +763,16 @@ def engine_times(O) -> dict:
             hooks += t
     total = sum(times.values())
     return dict(engine_time_s=times, python_hook_time_fraction=hooks / total if total > 0 else float("nan"))
+
+
+def stop_after_this_step(O):
+    """Ask YADE's loop to stop once the current step is complete, from an engine of that
+    step.  ``O.pause()`` there only clears the loop's flag: ``O.wait()`` in the main
+    thread then returns while the engines after the caller (a scene's pour, ring
+    accumulator) and the step's own end (iter, time) are still running, and a
+    checkpoint or a phase end read half a step.  YADE checks ``stopAtIter`` after the
+    whole step (``SimulationFlow::singleAction``)."""
+    O.stopAtIter = O.iter + 1
 
 
 class BlowUpGuard:
