@@ -239,9 +239,6 @@ def killed_and_resumed(request, tmp_path_factory):
     first = cr.kill_after(case, killed, period_s=period, n=2)
     second = cr.kill_after(case, killed, period_s=period, n=2, phase="discharge")
     final = cr.run_row(case, killed, period_s=period)
-    if final.returncode and case == "clumps_soybean" and "soybean bookkeeping" in final.stderr:
-        pytest.xfail("known open defect (issue 21): a soybean run resumed after kills at some moments lists "
-                     "other clumps than it registered: " + final.stderr.strip().splitlines()[-1])
     assert final.returncode == 0, final.stderr[-2000:]
     resumed = cr.record(killed, case)
     steps = [r["iter"] for r in resumed.attrs["resumes"]]
@@ -267,9 +264,6 @@ def test_resumed_run_is_bitwise_the_run_that_reloaded_at_the_same_steps(killed_a
     r = killed_and_resumed
     assert [x["iter"] for x in r["reloaded"].attrs["resumes"]] == [x["iter"] for x in r["resumed"].attrs["resumes"]]
     diffs = cr.differences(r["resumed"], r["reloaded"])
-    if diffs and r["case"] == "clumps_soybean":
-        pytest.xfail("known open defect (issue 21): a soybean run killed at some moments records other samples "
-                     "after its resume than the in-process reload: " + "; ".join(diffs[:3]))
     assert not diffs, f"{r['case']}: the resumed run differs from the in-process reload:\n" + "\n".join(diffs)
 
 
@@ -291,8 +285,6 @@ def test_resumed_run_headlines_within_the_measured_tolerance(killed_and_resumed,
             assert (ref[key] is None and v is None) or m["undefined_in_one_run"] > 0, (key, ref[key], v)
             continue
         # a measured tolerance of 0 (every resume gave the same number) still allows round-off
-        if r["case"] == "clumps_soybean" and abs(v - ref[key]) > m["tolerance"] + 1e-9 * max(1.0, abs(ref[key])):
-            pytest.xfail(f"known open defect (issue 21): soybean resume {key} {v:.6g} vs {ref[key]:.6g}")
         assert abs(v - ref[key]) <= m["tolerance"] + 1e-9 * max(1.0, abs(ref[key])), \
             f"{r['case']} {key}: resumed {v:.6g}, uninterrupted {ref[key]:.6g}, tolerance {m['tolerance']:.3g}"
 
