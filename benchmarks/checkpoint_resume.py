@@ -1,6 +1,7 @@
 """What a resume changes, and what checkpoints cost (results in docs/CHECKPOINTS.md).
 
     /usr/bin/python3 benchmarks/checkpoint_resume.py tolerance [--cases NAME ...] [--resumes K] [--store]
+    /usr/bin/python3 benchmarks/checkpoint_resume.py add --case NAME DIR [DIR ...]
     /usr/bin/python3 benchmarks/checkpoint_resume.py cost [--seconds S] [--period P]
 
 ``tolerance``: for each case (one smoke row per contact law, tests/checkpoint_runs.py) an
@@ -15,6 +16,11 @@ tolerance the checkpoint test uses, max(4 rms, 2 x largest): the test resumes tw
 kill points this sampling does not cover, and a new resume exceeds the largest of n with
 probability 1/(n + 1) (1.5 x largest was exceeded twice, by 0.2 % and 0.3 %).  ``--store`` writes them
 to docs/checkpoint_resume.json (read by the test).
+
+``add``: fold the killed-and-rerun files of the checkpoint test (``pytest
+--basetemp=DIR``: ``DIR/<case>0/killed`` against ``DIR/<case>0/uninterrupted``) into the
+stored deviations of their case and recompute its tolerances with the same rule: the
+test's own two-resume realisations, which the single resumes above may not bracket.
 
 ``cost``: the soybean scene (``--level``, ``--set``) run with a checkpoint every
 ``--period`` s until it ends or ``--seconds`` pass; each checkpoint's meta gives its
@@ -88,9 +94,7 @@ def tolerance(cases, k):
                         if v0 is not None and run["numbers"][key] is not None]
                 missing = sum(1 for run in runs if (run["numbers"][key] is None) != (v0 is None))
                 if devs:
-                    rms = float(np.sqrt(np.mean(np.square(devs))))
-                    largest = float(np.max(np.abs(devs)))
-                    tol = max(4 * rms, 2.0 * largest)
+                    rms, largest, tol = tolerance_of(devs)
                 else:
                     rms = largest = tol = None
                 heads[key] = dict(reference=v0, deviations=devs, rms=rms, max_abs=largest, tolerance=tol,
@@ -100,6 +104,44 @@ def tolerance(cases, k):
                              reference_steps=int(ref.attrs["n_steps"]), resumes=runs, numbers=heads,
                              load_average_end=list(os.getloadavg()), **stamp)
     return out
+
+
+def tolerance_of(devs):
+    """(rms, largest |deviation|, tolerance max(4 rms, 2 x largest)) of a list of deviations."""
+    rms = float(np.sqrt(np.mean(np.square(devs))))
+    largest = float(np.max(np.abs(devs)))
+    return rms, largest, max(4 * rms, 2.0 * largest)
+
+
+def add_kill_tests(case, dirs):
+    """Append the deviations of the checkpoint test's killed-and-rerun files in ``dirs``
+    (each against its own uninterrupted file) to the stored case and recompute its
+    tolerances; returns the updated case."""
+    store = json.load(open(STORE))
+    entry = store["cases"][case]
+    sc = cr.CASES[case]["scenario"]
+    added = entry.setdefault("kill_tests", [])
+    for d in dirs:
+        base = os.path.join(d, f"{case}0")
+        resumed, plain = cr.record(os.path.join(base, "killed"), case), cr.record(os.path.join(base, "uninterrupted"), case)
+        got, ref = cr.run_numbers(resumed, sc), cr.run_numbers(plain, sc)
+        added.append(dict(folder=os.path.abspath(d), resumes=[(r["phase"], r["iter"]) for r in resumed.attrs["resumes"]],
+                          added_at_commit=_commit(), numbers=got))
+        for key, h in entry["numbers"].items():
+            if got[key] is None or ref[key] is None:
+                if (got[key] is None) != (ref[key] is None):
+                    h["undefined_in_one_run"] = h.get("undefined_in_one_run", 0) + 1
+                continue
+            h["deviations"].append(got[key] - ref[key])
+    for h in entry["numbers"].values():
+        if h["deviations"]:
+            h["rms"], h["max_abs"], h["tolerance"] = tolerance_of(h["deviations"])
+            h["relative_tolerance"] = h["tolerance"] / abs(h["reference"]) if h["reference"] else None
+    tmp = STORE + ".part"
+    with open(tmp, "w") as f:
+        json.dump(store, f, indent=1, sort_keys=True)
+    os.replace(tmp, STORE)
+    return entry
 
 
 def cost(level, sets, seconds, period):
@@ -164,6 +206,9 @@ def main(argv=None):
     t.add_argument("--cases", nargs="+", default=list(cr.CASES), choices=list(cr.CASES))
     t.add_argument("--resumes", type=int, default=len(FRACTIONS_OF_RUN))
     t.add_argument("--store", action="store_true")
+    k = sub.add_parser("add")
+    k.add_argument("--case", required=True, choices=list(cr.CASES))
+    k.add_argument("dirs", nargs="+", metavar="DIR", help="pytest --basetemp folders of tests/test_checkpoint.py")
     c = sub.add_parser("cost")
     c.add_argument("--level", default="smoke")
     c.add_argument("--set", action="append", default=[], dest="sets", metavar="NAME=VALUE")
@@ -190,6 +235,14 @@ def main(argv=None):
                 json.dump(result, f, indent=1, sort_keys=True)
             os.replace(tmp, STORE)
             print(f"stored in {STORE}")
+    elif a.what == "add":
+        for d in a.dirs:
+            if not os.path.isdir(os.path.join(d, f"{a.case}0")):
+                ap.error(f"DIR: {d} holds no {a.case}0 folder of the checkpoint test")
+        entry = add_kill_tests(a.case, a.dirs)
+        print(json.dumps({k: (h["reference"], h["max_abs"], h["tolerance"]) for k, h in entry["numbers"].items()},
+                         indent=1))
+        print(f"stored in {STORE}")
     else:
         r = cost(a.level, a.sets, a.seconds, a.period)
         print(json.dumps(r, indent=1))
