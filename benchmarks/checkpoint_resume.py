@@ -106,6 +106,14 @@ def tolerance(cases, k):
     return out
 
 
+def _write_store(obj):
+    """docs/checkpoint_resume.json, written under a temporary name and renamed."""
+    tmp = STORE + ".part"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=1, sort_keys=True)
+    os.replace(tmp, STORE)
+
+
 def tolerance_of(devs):
     """(rms, largest |deviation|, tolerance max(4 rms, 2 x largest)) of a list of deviations."""
     rms = float(np.sqrt(np.mean(np.square(devs))))
@@ -137,10 +145,7 @@ def add_kill_tests(case, dirs):
         if h["deviations"]:
             h["rms"], h["max_abs"], h["tolerance"] = tolerance_of(h["deviations"])
             h["relative_tolerance"] = h["tolerance"] / abs(h["reference"]) if h["reference"] else None
-    tmp = STORE + ".part"
-    with open(tmp, "w") as f:
-        json.dump(store, f, indent=1, sort_keys=True)
-    os.replace(tmp, STORE)
+    _write_store(store)
     return entry
 
 
@@ -230,10 +235,7 @@ def main(argv=None):
             old_cases = old.get("cases", {})
             old_cases.update(cases)
             result["cases"] = old_cases
-            tmp = STORE + ".part"
-            with open(tmp, "w") as f:
-                json.dump(result, f, indent=1, sort_keys=True)
-            os.replace(tmp, STORE)
+            _write_store(result)
             print(f"stored in {STORE}")
     elif a.what == "add":
         for d in a.dirs:

@@ -28,6 +28,7 @@ from yade_scripts.common import checkpoint  # noqa: E402
 O = yade.wrapper.Omega()
 STEPS_AFTER = 400
 FILE = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"capillary_reload_{os.getpid()}.yade")
+TIMESTEP_FRACTION = 0.04   # of sqrt(m/kn)
 
 
 def build():
@@ -45,8 +46,9 @@ def build():
                                  [Ip2_ViscElCapMat_ViscElCapMat_ViscElCapPhys()],
                                  [Law2_ScGeom_ViscElCapPhys_Basic(label="capillaryLaw")]),
                  NewtonIntegrator(gravity=(0, 0, 0))]
-    # 0.04 of the linear critical step sqrt(m/kn) of one grain on its kn = 1e4 N/m spring
-    O.dt = 0.04 * materials.linear_critical_timestep(1000 * 4 / 3 * 3.141592653589793 * 0.005 ** 3, 1e4)
+    # a stated fraction of the linear critical step sqrt(m/kn) of one grain on its material's spring
+    O.dt = TIMESTEP_FRACTION * materials.linear_critical_timestep(1000 * 4 / 3 * 3.141592653589793 * 0.005 ** 3,
+                                                                  O.materials[m].kn)
 
 
 def law():

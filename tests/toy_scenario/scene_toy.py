@@ -15,6 +15,8 @@ from silolib.constants import GRAVITY  # noqa: E402
 from yade_scripts.common.engines import engine_list  # noqa: E402
 from yade_scripts.common.runner import run_scene  # noqa: E402
 
+TIMESTEP_FRACTION = 0.15   # of sqrt(m/kn)
+
 
 def main(ctx):
     p = ctx.params
@@ -24,8 +26,8 @@ def main(ctx):
            for k in range(p.n_spheres)]
     O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=mat))
     O.engines = engine_list("linear", gravity=(0.0, 0.0, -GRAVITY), hook_period=10)
-    # 0.15 of the linear critical step sqrt(m/kn) of one sphere on its kn = 1e4 N/m spring
-    O.dt = 0.15 * materials.linear_critical_timestep(O.bodies[ids[0]].state.mass, 1e4)
+    # a stated fraction of the linear critical step sqrt(m/kn) of one sphere on its material's spring
+    O.dt = TIMESTEP_FRACTION * materials.linear_critical_timestep(O.bodies[ids[0]].state.mass, O.materials[mat].kn)
     ctx.set_particle_count(len(ids))
     ctx.add_samplers({"mean_height": (lambda: float(np.mean([O.bodies[i].state.pos[2] for i in ids])), "m",
                                       "mean height of the sphere centres")})
