@@ -50,7 +50,15 @@ HEADLINES = (
     Headline("steady_friction_coefficient", "τ / σ_n in the steady shear", "1"),
 )
 
-CASE_KEYS = ("state_id", "level", "seed", "surface_tension_N_per_m", "normal_stress_target_Pa", "n_grains",
+#: the protocol the calibration adopts when it has a curve (docs/pea_silo.md, "Bulk cohesion"): the cell
+#: compacted wet cannot reach the silo's stresses with bridges of γ ≥ 15.9 N/m (the servo fails), so only
+#: the dry-compacted protocol spans the targets; the other is shown beside it where both were run
+ADOPTED_PROTOCOL = "at_shear_start"
+PROTOCOL_NAMES = {"at_shear_start": "compacted dry, bridges switched on at the shear start",
+                  "before_compaction": "compacted with the bridges on"}
+
+CASE_KEYS = ("state_id", "level", "seed", "surface_tension_N_per_m", "bridges_formed", "normal_stress_target_Pa",
+             "n_grains",
              "inertial_number", "steady_shear_stress_Pa", "steady_shear_stress_se_Pa", "steady_normal_stress_Pa",
              "steady_normal_stress_se_Pa", "steady_friction_coefficient", "peak_shear_stress_Pa",
              "peak_normal_stress_Pa", "solid_fraction_compacted", "steady_solid_fraction", "stale_shear_bias_Pa",
@@ -189,7 +197,7 @@ def rumpf_surface_tension(c_over_cmax, p_silo=_PEA):
 # one run
 # --------------------------------------------------------------------------------------
 def run_params(run) -> PeaCohesionTestParams:
-    return PeaCohesionTestParams.from_table_row(dict(run.params))
+    return PeaCohesionTestParams.from_stored(dict(run.params))
 
 
 def shear_record(run) -> dict:
@@ -222,7 +230,8 @@ def analyze_run(run) -> dict:
     k, peak = running_peak(r["strain"], r["tau"], PEAK_WINDOW_STRAIN)
     near = (r["strain"] >= r["strain"][k]) & (r["strain"] <= r["strain"][k] + PEAK_WINDOW_STRAIN)
     out = dict(state_id=run.state_id, level=run.settings.get("level"), seed=p.seed,
-               surface_tension_N_per_m=p.surface_tension_N_per_m, normal_stress_target_Pa=p.normal_stress_Pa,
+               surface_tension_N_per_m=p.surface_tension_N_per_m,
+               bridges_formed=p.bridges_formed if p.wet else "none", normal_stress_target_Pa=p.normal_stress_Pa,
                n_grains=p.n_grains, inertial_number=p.inertial_number,
                steady_shear_stress_Pa=tau, steady_shear_stress_se_Pa=tau_se, steady_normal_stress_Pa=sig,
                steady_normal_stress_se_Pa=sig_se, steady_friction_coefficient=tau / sig if sig > 0 else None,
@@ -239,16 +248,27 @@ def analyze_run(run) -> dict:
 # --------------------------------------------------------------------------------------
 # summary
 # --------------------------------------------------------------------------------------
+def _protocol(case) -> str:
+    """The case's bridge protocol ("none" for a dry test; a stored case from before the
+    protocol was a parameter had its bridges on from the start)."""
+    if case["surface_tension_N_per_m"] == 0:
+        return "none"
+    return case.get("bridges_formed") or "before_compaction"
+
+
 def cohesion_curve(cases) -> list:
-    """One entry per surface tension: the Mohr–Coulomb fits of the steady and of the peak
-    strength over its runs (None with a note when it has fewer than 3 normal stresses)."""
+    """One entry per (bridge protocol, surface tension): the Mohr–Coulomb fits of the
+    steady and of the peak strength over its runs (None with a note when it has fewer
+    than 3 normal stresses).  Dry tests are one entry of protocol "none"."""
     by_g = {}
     for c in cases:
-        by_g.setdefault(c["surface_tension_N_per_m"], []).append(c)
+        by_g.setdefault((_protocol(c), c["surface_tension_N_per_m"]), []).append(c)
     out = []
-    for g in sorted(by_g):
-        sel = by_g[g]
-        entry = dict(surface_tension_N_per_m=g, n_runs=len(sel), seeds=sorted({c["seed"] for c in sel}),
+    for key in sorted(by_g, key=lambda k: (k[1], k[0])):
+        proto, g = key
+        sel = by_g[key]
+        entry = dict(surface_tension_N_per_m=g, bridges_formed=proto, n_runs=len(sel),
+                     seeds=sorted({c["seed"] for c in sel}),
                      normal_stresses_Pa=sorted({c["normal_stress_target_Pa"] for c in sel}),
                      cpu_time_s=float(sum(c["cpu_time_s"] for c in sel)), steady=None, peak=None, note="")
         try:
@@ -301,19 +321,45 @@ def calibration(curve, envelope="steady") -> dict:
     return out
 
 
+def protocol_curve(curve, protocol) -> list:
+    """The entries of ``curve`` that make the c(γ) of one bridge protocol: the dry ones
+    (protocol-free: no bridges) and that protocol's."""
+    return [e for e in curve if e["bridges_formed"] in ("none", protocol)]
+
+
+def calibrations(curve) -> tuple:
+    """(adopted protocol, its calibration, {protocol: calibration}) of a curve: the
+    adopted one is :data:`ADOPTED_PROTOCOL` when it has a calibration, else the first
+    protocol that has one (the curve of the dry tests alone when none has)."""
+    protocols = sorted({e["bridges_formed"] for e in curve} - {"none"})
+    by = {pr: calibration(protocol_curve(curve, pr)) for pr in protocols}
+    usable = [pr for pr in protocols if any(v is not None for v in by[pr]["calibrated"].values())]
+    adopted = ADOPTED_PROTOCOL if ADOPTED_PROTOCOL in usable else (usable[0] if usable else
+                                                                  (protocols[0] if protocols else "none"))
+    cal = dict(by[adopted]) if adopted in by else calibration(protocol_curve(curve, "none"))
+    cal["bridges_formed"] = adopted
+    return adopted, cal, by
+
+
 def _fmt(x, f=".0f"):
     return "n/a" if x is None else format(x, f)
 
 
-def report_rows(curve, cal) -> list:
+def report_rows(curve, cal, by_protocol=None) -> list:
+    """Report rows: the bulk cohesion of every (protocol, γ) entry, the calibrated γ of
+    the adopted protocol (``cal``) with the other protocols' beside it in the note, and
+    the DEM's cohesion at Rumpf's γ for c_max."""
+    by_protocol = by_protocol or {}
+    adopted = cal.get("bridges_formed", ADOPTED_PROTOCOL)
     rows = []
     for e in curve:
-        g = e["surface_tension_N_per_m"]
+        g, proto = e["surface_tension_N_per_m"], e["bridges_formed"]
         fit = e["steady"]
-        name = "dry packing (no bridges)" if g == 0 else f"γ = {g:g} N/m"
+        name = "dry packing (no bridges)" if g == 0 else f"γ = {g:g} N/m, {PROTOCOL_NAMES.get(proto, proto)}"
+        tag = "" if proto in ("none", adopted) else f"_{proto}"
         if fit is None:
             rows.append(row(f"bulk cohesion c of the DEM material, {name} [Pa]", None, None,
-                            ours_text=f"no fit: {e['note']}", headline=f"bulk_cohesion_g{g:g}"))
+                            ours_text=f"no fit: {e['note']}", headline=f"bulk_cohesion_g{g:g}{tag}"))
             continue
         zero = abs(fit["c"]) <= ZERO_COHESION_SE * fit["c_se"]
         note = (f"μ = {fit['mu']:.3f} ± {fit['mu_se']:.3f}; {e['n_runs']} runs at "
@@ -323,7 +369,7 @@ def report_rows(curve, cal) -> list:
             note = (f"known answer c = 0: {'zero' if zero else 'NOT zero'} within {ZERO_COHESION_SE:g} SE; " + note)
         rows.append(row(f"bulk cohesion c of the DEM material (Mohr–Coulomb intercept, steady shear), {name} [Pa]",
                         None, fit["c"], ours_text=f"{fit['c']:.0f} ± {fit['c_se']:.0f} Pa",
-                        headline=f"bulk_cohesion_g{g:g}",
+                        headline=f"bulk_cohesion_g{g:g}{tag}",
                         note=note))
     for key, r in cal.get("rumpf", {}).items():
         cr = float(key)
@@ -331,9 +377,18 @@ def report_rows(curve, cal) -> list:
         gse = cal["calibrated_se"].get(key)
         text = (f"γ = {gamma:.3g} ± {gse:.2g} N/m (Rumpf: {r['gamma_N_per_m']:.3g} N/m)" if gamma is not None
                 else f"outside the measured c(γ) (Rumpf: {r['gamma_N_per_m']:.3g} N/m)")
+        others = []
+        for pr, oc in sorted(by_protocol.items()):
+            if pr == adopted:
+                continue
+            og = oc.get("calibrated", {}).get(key)
+            others.append(f"{PROTOCOL_NAMES.get(pr, pr)}: "
+                          + ("outside its measured c(γ)" if og is None else f"γ = {og:.3g} N/m"))
         rows.append(row(f"surface tension that gives the DEM c = {cr:g} c_max = {r['target_cohesion_Pa']:.0f} Pa [N/m]",
                         None, gamma, ours_text=text, headline=f"calibrated_gamma_c{cr:g}",
-                        note="the pea_silo sweep at the calibrated bridges sets bridge_surface_tension_N_per_m to it"))
+                        note=(f"{PROTOCOL_NAMES.get(adopted, adopted)}; the pea_silo sweep at the calibrated bridges "
+                              "sets bridge_surface_tension_N_per_m to it"
+                              + (f"; the other protocol, {'; '.join(others)}" if others else ""))))
     r = cal.get("rumpf", {}).get("1")
     if r is not None:
         rows.append(row("bulk cohesion of the DEM at Rumpf's γ for c_max (what c_max should have been) [Pa]",
@@ -345,23 +400,26 @@ def report_rows(curve, cal) -> list:
                         resolved=r["bulk_cohesion_Pa"] is not None,
                         not_resolved_why="c(γ) was not measured up to Rumpf's γ for c_max (no Mohr–Coulomb fit "
                                          "there)",
-                        note="Rumpf's relation (ε = 0.40) maps c_max to this γ in pea_silo; the ratio is how far the "
-                             "DEM material is from the cohesion it was meant to have"))
+                        note=(f"{PROTOCOL_NAMES.get(adopted, adopted)}; Rumpf's relation (ε = 0.40) maps c_max to "
+                              "this γ in pea_silo; the ratio is how far the DEM material is from the cohesion it was "
+                              "meant to have")))
     return rows
 
 
 def summarize(cases) -> Summary:
-    """summary.json's numbers (the per-run table, the curve, ``cohesion_calibration``,
-    the cost) and the report rows."""
-    cases = sorted(cases, key=lambda c: (c["surface_tension_N_per_m"], c["normal_stress_target_Pa"], c["seed"]))
+    """summary.json's numbers (the per-run table, the curve, ``cohesion_calibration`` of
+    the adopted bridge protocol and ``cohesion_calibration_by_protocol``, the cost) and
+    the report rows."""
+    cases = sorted(cases, key=lambda c: (c["surface_tension_N_per_m"], _protocol(c), c["normal_stress_target_Pa"],
+                                         c["seed"]))
     curve = cohesion_curve(cases)
-    cal = calibration(curve)
+    adopted, cal, by_protocol = calibrations(curve)
     numbers = dict(cases=[{k: c.get(k) for k in CASE_KEYS} for c in cases], cohesion_curve=curve,
-                   cohesion_calibration=cal,
+                   cohesion_calibration=cal, cohesion_calibration_by_protocol=by_protocol,
                    cost=dict(cpu_time_s=float(sum(c["cpu_time_s"] for c in cases)), n_runs=len(cases),
                              cpu_time_per_run_s=float(np.mean([c["cpu_time_s"] for c in cases])) if cases else None,
                              host_cores=os.cpu_count()))
-    return Summary(numbers=numbers, report=report_rows(curve, cal))
+    return Summary(numbers=numbers, report=report_rows(curve, cal, by_protocol))
 
 
 def calibrated_sweep_table(cal, seeds=(1, 2, 3), reading="calibrated") -> str:

@@ -946,7 +946,7 @@ def threshold_moved(base_bracket, variant_bracket, factor=2.0):
 # --------------------------------------------------------------------------------------
 def run_params(run) -> PeaSiloParams:
     """The parameter set of a run record."""
-    return PeaSiloParams.from_table_row(dict(run.params))
+    return PeaSiloParams.from_stored(dict(run.params))
 
 
 def _record_end(run, exit_t):

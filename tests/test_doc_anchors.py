@@ -161,7 +161,7 @@ HEADLINES = {
         '"box_size_scaled_rate_ratio"': ("box_size_scaled_rate_ratio",),
     },
     "pea_cohesion_test": {
-        'f"bulk_cohesion_g{g:g}"': NO_PAPER,
+        'f"bulk_cohesion_g{g:g}{tag}"': NO_PAPER,
         'f"calibrated_gamma_c{cr:g}"': NO_PAPER,
         '"rumpf_cohesion_at_cmax"': ("rumpf_cohesion_at_cmax",),
     },

@@ -152,10 +152,11 @@ def test_calibrate_surface_tension_and_rumpf():
     assert ct.rumpf_surface_tension(1.0) == pytest.approx(15.9, abs=0.05)
 
 
-def _curve_entry(g, c, mu=0.3):
+def _curve_entry(g, c, mu=0.3, protocol="at_shear_start"):
     fit = dict(c=c, c_se=0.05 * c + 10, mu=mu, mu_se=0.01, tensile_strength=c / mu,
                tensile_strength_se=(0.05 * c + 10) / mu)
-    return dict(surface_tension_N_per_m=g, n_runs=6, cpu_time_s=600.0, steady=fit, peak=fit,
+    return dict(surface_tension_N_per_m=g, bridges_formed="none" if g == 0 else protocol, n_runs=6,
+                cpu_time_s=600.0, steady=fit, peak=fit,
                 normal_stresses_Pa=[1000.0, 2000.0, 4000.0], note="")
 
 
@@ -273,3 +274,50 @@ def test_smoke_runs_hold_the_normal_stress_and_record_the_bridges(smoke):
     assert {"pea_cohesion_test/figures/pea_cohesion_test_shear.png",
             "pea_cohesion_test/figures/pea_cohesion_test_calibration.png"} <= set(s["figures"])
     assert set(s["cohesion_calibration"]) >= {"gamma_N_per_m", "bulk_cohesion_Pa", "bulk_cohesion_se_Pa", "calibrated"}
+
+
+def test_smoke_bridges_switch_on_at_the_shear_start_only_when_asked(smoke):
+    """The two bridge protocols, read from the run files: dry-compacted bridges carry no
+    surface tension until the shear starts and the row's γ after it; wet-compacted ones
+    carry it from the first sample.  The summary keeps the protocol per case and has a
+    calibration per protocol."""
+    from analysis import io
+    seen = set()
+    for path in glob.glob(str(smoke["out"] / "pea_cohesion_test" / "runs" / "*.h5")):
+        run = io.read_run(path)
+        p = ct.run_params(run)
+        if not p.wet:
+            assert "bridge_surface_tension" not in run.time_series
+            continue
+        t = np.asarray(run.time_series["time"].data, float)
+        g = np.asarray(run.time_series["bridge_surface_tension"].data, float)
+        before = t < float(run.attrs["shear_start_time_s"]) - 1e-12
+        assert before.any() and (~before).sum() >= 5
+        assert np.all(g[~before][1:] == pytest.approx(p.surface_tension_N_per_m))
+        if p.bridges_formed == "at_shear_start":
+            assert np.all(g[before] == 0.0)
+        else:   # (a sample before the first contact has no interaction to read)
+            on = g[before][g[before] > 0]
+            assert on.size >= 0.8 * before.sum() and np.all(on == pytest.approx(p.surface_tension_N_per_m))
+        assert run.attrs["bridges_formed"] == p.bridges_formed
+        seen.add(p.bridges_formed)
+    assert seen == {"at_shear_start", "before_compaction"}
+    s = smoke["summary"]
+    assert {c["bridges_formed"] for c in s["cases"]} == {"none", "at_shear_start", "before_compaction"}
+    assert set(s["cohesion_calibration_by_protocol"]) == {"at_shear_start", "before_compaction"}
+    assert s["cohesion_calibration"]["bridges_formed"] == ct.ADOPTED_PROTOCOL
+
+
+def test_a_stored_run_without_the_protocol_reads_as_compacted_wet():
+    """A run written before ``bridges_formed`` existed had its bridges on from the start:
+    its stored parameters rebuild with the legacy value, not the default, and keep their id."""
+    stored = dataclasses.asdict(PeaCohesionTestParams(surface_tension_N_per_m=1.59, bridges_formed="before_compaction"))
+    del stored["bridges_formed"]
+    p = PeaCohesionTestParams.from_stored(stored)
+    assert p.bridges_formed == "before_compaction"
+    assert p.state_id == PeaCohesionTestParams(surface_tension_N_per_m=1.59,
+                                               bridges_formed="before_compaction").state_id
+    assert PeaCohesionTestParams().bridges_formed == "at_shear_start"
+    # a dry test has no bridges: one state under either protocol
+    assert PeaCohesionTestParams(bridges_formed="before_compaction").state_id == PeaCohesionTestParams().state_id
+    assert PeaCohesionTestParams(surface_tension_N_per_m=1.59).state_id != p.state_id

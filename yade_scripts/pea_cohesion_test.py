@@ -87,15 +87,19 @@ def main(ctx):
         p.restitution_grain, m_mean)
     common = dict(grain_density_kg_m3=p.grain_density_kg_m3, friction_grain=p.friction_grain,
                   friction_wall=p.friction_grain)
+    # bridges formed at the shear start are compacted with surface tension 0: the same
+    # bridges (created at contact, broken beyond the rupture distance) without force
+    switch_on_at_shear = p.wet and p.bridges_formed == "at_shear_start"
     if p.wet:
         cap = dict(Capillar=True, Vb=p.bridge_volume_rel * math.pi / 6 * p.grain_diameter_m ** 3,
-                   gamma=p.surface_tension_N_per_m, theta=p.contact_angle_deg, CapillarType=p.capillary_model)
+                   gamma=0.0 if switch_on_at_shear else p.surface_tension_N_per_m, theta=p.contact_angle_deg,
+                   CapillarType=p.capillary_model)
         grain, _ = viscel_materials(grain_grain, grain_wall, material=ViscElCapMat, **common, **cap)
         law = "capillary"
     else:
         grain, _ = viscel_materials(grain_grain, grain_wall, material=ViscElMat, **common)
         law = "linear"
-    O.materials.append(grain)
+    grain_material_id = O.materials.append(grain)
     grains = add_spheres(centres, 0.5 * diam, grain)
     ctx.set_particle_count(len(grains))
     volume_solid = float(np.sum(math.pi / 6 * diam ** 3))
@@ -159,9 +163,11 @@ def main(ctx):
         "max_overlap_ratio": samplers.max_overlap_ratio(),
     }
     if law == "capillary":
-        capillary_law = labelled("capillaryLaw")
-        recorded["liquid_bridges"] = samplers.Sampler(lambda: float(capillary_law.NLiqBridg), "1",
+        recorded["liquid_bridges"] = samplers.Sampler(lambda: float(labelled("capillaryLaw").NLiqBridg), "1",
                                                       "number of stretched liquid bridges")
+        recorded["bridge_surface_tension"] = samplers.Sampler(
+            lambda: max([I.phys.gamma for I in O.interactions if I.isReal] or [0.0]), "N/m",
+            "largest surface tension on the cell's interactions (0 while a dry-compacted cell is compacted)")
     ctx.add_samplers(recorded)
 
     # ---- compaction to the normal stress, then the shear --------------------------------
@@ -175,6 +181,13 @@ def main(ctx):
                          f"{run['compaction_time_s']} s (stresses {-s[0, 0]:.4g}, {-s[1, 1]:.4g}, {-s[2, 2]:.4g} Pa)")
     solid_fraction_compacted = volume_solid / O.cell.volume
     t_shear = O.time
+    if switch_on_at_shear:
+        # the Ip2 functor copies gamma only into new interactions and the law reads the
+        # interaction's own gamma at every step: both are set (idempotent on a resume)
+        O.materials[grain_material_id].gamma = p.surface_tension_N_per_m
+        for I in O.interactions:
+            if I.phys is not None:
+                I.phys.gamma = p.surface_tension_N_per_m
     state["mode"] = "shear"
     ctx.run_phase("shear", duration_s=run["max_shear_strain"] / gamma_dot)
 
@@ -187,7 +200,7 @@ def main(ctx):
                   solid_fraction_compacted=solid_fraction_compacted, initial_cell_size_m=L0,
                   kn_contact_N_per_m=kn, servo_stiffness_at_shear_end_Pa=stiffness(), servo_tick_s=tick_s,
                   max_shear_strain=run["max_shear_strain"], steady_from_strain=run["steady_from_strain"],
-                  timestep_fraction=p.timestep_fraction,
+                  timestep_fraction=p.timestep_fraction, bridges_formed=p.bridges_formed if p.wet else "none",
                   bridge_peak_force_N=(materials.capillary_peak_force(p.grain_diameter_m / 2,
                                                                       p.surface_tension_N_per_m,
                                                                       p.contact_angle_deg) if p.wet else 0.0)))

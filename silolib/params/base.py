@@ -142,17 +142,36 @@ class ScenarioParams:
         values.update(row)
         return cls(**values)
 
+    @classmethod
+    def from_stored(cls, stored: Mapping[str, Any]):
+        """Rebuild the parameters of a stored run (its file's ``params``): a parameter
+        added after the run was written is missing there and gets its ``legacy_value``
+        (the physics the run had), not its default."""
+        values = dict(stored)
+        for f in fields(cls):
+            legacy = f.metadata.get("legacy_value")
+            if f.name not in values and legacy is not None:
+                values[f.name] = legacy
+        return cls.from_table_row(values)
+
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    @property
-    def state_id(self) -> str:
-        """Stable 16-hex-digit hash of the scenario name and the physics parameters."""
+    def identity_values(self) -> dict[str, Any]:
+        """The parameters that name the state: all of them, less those at their
+        ``legacy_value``.  A scenario whose parameter has no effect in some states (a
+        wet-only option of a dry run) drops it here, so that one physics has one id."""
         values = self.as_dict()
         for f in fields(self):
             legacy = f.metadata.get("legacy_value")
             if legacy is not None and values[f.name] == legacy:
                 del values[f.name]
+        return values
+
+    @property
+    def state_id(self) -> str:
+        """Stable 16-hex-digit hash of the scenario name and the physics parameters."""
+        values = self.identity_values()
         payload = json.dumps({"scenario": self.scenario, **values},
                              sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(payload.encode()).hexdigest()[:16]

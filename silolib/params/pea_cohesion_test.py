@@ -20,6 +20,13 @@ from .pea_silo import CAPILLARY_MODELS, PeaSiloParams
 
 _PEA = {f.name: f.default for f in fields(PeaSiloParams)}
 
+#: when the liquid bridges get their surface tension: "before_compaction" (the cloud is
+#: compacted with the bridges on, as a wet bed is filled; strong bridges hold the cloud
+#: open so that the servo cannot reach the target, see docs/pea_silo.md) or
+#: "at_shear_start" (compacted dry, the surface tension switched on for the material and
+#: every existing bridge when the shear starts)
+BRIDGE_STAGES = ("before_compaction", "at_shear_start")
+
 
 @dataclass(frozen=True)
 class PeaCohesionTestParams(ScenarioParams):
@@ -45,6 +52,10 @@ class PeaCohesionTestParams(ScenarioParams):
     # --- the test -------------------------------------------------------------------
     surface_tension_N_per_m: float = param(0.0, "N/m", "surface tension of the liquid bridges (0 = dry grains, "
                                            "no bridges): the variable of the calibration curve c(γ)", ge=0)
+    bridges_formed: str = param("at_shear_start", "", "when the bridges get their surface tension: "
+                                "'before_compaction' (compacted wet) or 'at_shear_start' (compacted dry, "
+                                "switched on for the material and every existing bridge as the shear starts); "
+                                "no effect on a dry test", choices=BRIDGE_STAGES, legacy_value="before_compaction")
     normal_stress_Pa: float = param(1000.0, "Pa", "normal stress held on the shear plane (the silo's level: "
                                     "a 0.23 m bed of ~700 kg/m^3 weighs 1.6 kPa)", gt=0)
     n_grains: int = param(500, "1", "grains in the periodic cell (about 8 diameters wide)", ge=50)
@@ -57,6 +68,12 @@ class PeaCohesionTestParams(ScenarioParams):
     def check_consistency(self):
         if self.contact_angle_deg >= 90:
             raise ValueError("contact_angle_deg: must be < 90 deg")
+
+    def identity_values(self):
+        values = super().identity_values()
+        if not self.wet:
+            values.pop("bridges_formed", None)   # a dry test has no bridges to form
+        return values
 
     # --- derived ----------------------------------------------------------------------
     @property
