@@ -575,8 +575,11 @@ class RunContext:
         rate = (O.iter - ph.get("iter0", 0)) / max(now - ph.get("wall0", now), 1e-9)
         remaining = max(ph.get("duration_s", 0.0) - (O.time - ph.get("t0", 0.0)), 0.0) / O.dt
         eta = remaining / rate if rate > 0 else float("nan")
+        # a discharge that may stop early (blocked, emptied) says how far it has come
+        out = (f", {len(self.outflow.exit_id)} of {self.outflow.n_created} grains out"
+               if self.outflow is not None and self.outflow.counting else "")
         sys.stderr.write(f"[{self.scenario} {self.params.state_id[:8]}] {ph.get('name', '?')}: "
-                         f"t={O.time:.3f} s ({100 * min(frac, 1):.0f} % of max), "
+                         f"t={O.time:.3f} s ({100 * min(frac, 1):.0f} % of max){out}, "
                          f"{rate:.0f} steps/s, ETA <= {eta:.0f} s\n")
         sys.stderr.flush()
 
