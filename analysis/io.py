@@ -340,8 +340,12 @@ def read_csv(path: str) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_csv`; keys are the names without units."""
     with open(path) as f:
         header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     names = [h.split(" [")[0] for h in header]
+    with open(path) as f:
+        empty = not any(line.strip() for line in f.readlines()[1:])
+    if empty:    # a table of no rows (e.g. a figure of a study whose runs all arched at once)
+        return {n: np.empty(0) for n in names}
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {n: data[:, i] for i, n in enumerate(names)}
 
 

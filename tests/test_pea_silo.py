@@ -813,3 +813,14 @@ def test_figures_mark_blocked_runs(tmp_path):
     assert list(a["n_blocked"]) == [0, 3, 3, 3, 3, 3]
     assert list(a["n_runs"]) == [3] * 6
     assert (tmp_path / "pea_silo_alpha_lambda.png").stat().st_size > 0
+
+
+def test_figures_of_runs_that_all_arched_at_once(tmp_path):
+    """A study whose every run arched before a grain left (the calibrated sweep) has no
+    bed-height record to draw: the CSV round-trips with no rows and the panels are still
+    drawn (empty), not an analysis error."""
+    ps_figures.height_panels(str(tmp_path), [])
+    d = io.read_csv(str(tmp_path / "pea_silo_height.csv"))
+    assert set(d) == {"c_over_cmax", "run", "kind", "blocked", "t_star", "h_over_h_bed"}
+    assert all(v.shape == (0,) for v in d.values())
+    assert (tmp_path / "pea_silo_height.png").stat().st_size > 0
