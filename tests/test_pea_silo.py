@@ -698,7 +698,11 @@ def test_issue17_tables_are_valid_and_cover_what_the_issue_asks(table):
         assert {p.gate_speed_m_s for p in dry if p.gate == "sliding"} == {0.2, 0.3, 0.5}
     if name == "wet_box":
         assert {(p.silo_depth_m, p.front_back_bridges) for p in ids} == {(0.016, True), (0.03, True), (0.016, False)}
-        assert {p.cohesion_over_cmax for p in ids} == {0.1, 0.25}
+        # the issue's points (0.1, 0.25 c_max) in every box; beside them the 16 mm box's bracket rows
+        # (0.06, 0.075) and 0.15 c_max in the 30 mm box (whether the threshold moves 2x)
+        for box in ((0.016, True), (0.03, True), (0.016, False)):
+            assert {p.cohesion_over_cmax for p in ids if (p.silo_depth_m, p.front_back_bridges) == box} >= {0.1, 0.25}
+        assert {p.cohesion_over_cmax for p in ids} == {0.06, 0.075, 0.1, 0.15, 0.25}
         assert all(sum(1 for q in ids if (q.silo_depth_m, q.front_back_bridges, q.cohesion_over_cmax)
                        == (p.silo_depth_m, p.front_back_bridges, p.cohesion_over_cmax)) >= 3 for p in ids)
     if name == "early_warning":
