@@ -339,13 +339,12 @@ def write_csv(path: str, columns: Mapping[str, np.ndarray], header_units: Mappin
 def read_csv(path: str) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_csv`; keys are the names without units."""
     with open(path) as f:
-        header = f.readline().strip().split(",")
-    names = [h.split(" [")[0] for h in header]
-    with open(path) as f:
-        empty = not any(line.strip() for line in f.readlines()[1:])
-    if empty:    # a table of no rows (e.g. a figure of a study whose runs all arched at once)
+        lines = f.readlines()
+    names = [h.split(" [")[0] for h in lines[0].strip().split(",")]
+    rows = [line for line in lines[1:] if line.strip()]
+    if not rows:    # a table of no rows (e.g. a figure of a study whose runs all arched at once)
         return {n: np.empty(0) for n in names}
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    data = np.loadtxt(rows, delimiter=",", ndmin=2)
     return {n: data[:, i] for i, n in enumerate(names)}
 
 
