@@ -926,9 +926,13 @@ def wet_box_table(cases) -> list:
 def threshold_moved(base_bracket, variant_bracket, factor=2.0):
     """Did the blockade threshold move by ``factor`` or more?  Brackets (lo, hi) of
     c/c_max from :func:`blockade_threshold` (lo: every run emptied; hi: every run
-    blocked; None = not bracketed on that side).  True when the variant's lower bound
-    is at least ``factor`` × the base's upper bound (or the reverse); False when the two
-    brackets overlap within the factor; None when the bounds needed are missing."""
+    blocked; the threshold lies in (lo, hi]; None = not bracketed on that side).
+
+    True when every pair of thresholds the two brackets allow differs by ``factor`` or
+    more (the variant's lower bound ≥ factor × the base's upper bound, or the reverse);
+    False when no pair does (each upper bound < factor × the other's lower bound); None
+    otherwise — the brackets allow both a move of less and of more than ``factor``, or a
+    bound needed for either answer is missing."""
     if base_bracket is None or variant_bracket is None:
         return None
     (blo, bhi), (vlo, vhi) = base_bracket, variant_bracket
@@ -936,9 +940,11 @@ def threshold_moved(base_bracket, variant_bracket, factor=2.0):
         return True
     if blo is not None and vhi is not None and blo >= factor * vhi:
         return True
-    if None in (blo, bhi, vlo, vhi):
+    if None in (blo, bhi, vlo, vhi) or blo <= 0 or vlo <= 0:
         return None
-    return False
+    if vhi < factor * blo and bhi < factor * vlo:
+        return False
+    return None
 
 
 # --------------------------------------------------------------------------------------

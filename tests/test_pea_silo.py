@@ -622,7 +622,11 @@ def test_best_threshold_separates_and_nan_predicts_no_blockade():
 
 def test_threshold_moved():
     assert ps.threshold_moved((None, 0.1), (0.25, None)) is True          # from <= 0.1 to > 0.25: 2.5x
-    assert ps.threshold_moved((0.06, 0.1), (0.1, 0.25)) is False          # overlapping within 2x
+    assert ps.threshold_moved((0.06, 0.1), (0.07, 0.11)) is False         # every allowed pair within 2x (0.11/0.06)
+    assert ps.threshold_moved((0.06, 0.1), (0.1, 0.25)) is None           # allows 1.0x to 4.2x: not decided
+    assert ps.threshold_moved((0.06, 0.075), (0.15, 0.25)) is True        # at least 0.15/0.075 = 2x
+    assert ps.threshold_moved((0.06, 0.075), (0.1, 0.15)) is None         # 1.33x to 2.5x
+    assert ps.threshold_moved((0.1, 0.2), (0.02, 0.04)) is True           # a move down counts too
     assert ps.threshold_moved((None, 0.1), (0.1, None)) is None           # not bracketed enough to say
     assert ps.threshold_moved(None, (0.1, 0.25)) is None
 
