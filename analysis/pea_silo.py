@@ -800,7 +800,9 @@ def early_warning_test(records, min_each=MIN_SPLIT_RECORDS):
     and a plain flow-rate-drop rule (1 − mean rate in the window / the dry rate,
     threshold and window fitted on training).  Returns the summary key
     ``early_warning`` (counts, rates, 95 % Clopper–Pearson intervals, McNemar p against
-    each baseline, the rule, a verdict sentence).
+    each baseline, the rule, a verdict sentence, and ``records``: per record its seed,
+    c/c_max, side of the split, label, the rule's and the rate-drop rule's score [1] and
+    prediction; a score is +inf when nothing left in the window, NaN when the fit failed).
     """
     train, test = split_by_seed(records, min_each)
     y_tr = [bool(r["blocked"]) for r in train]
@@ -827,6 +829,15 @@ def early_warning_test(records, min_each=MIN_SPLIT_RECORDS):
 
     p_rule = _predict([predict(r, rule, rule["height"]) for r in test], rule["threshold"])
     p_drop = _predict([predict(r, drop_rule, EARLY_HEIGHTS[0]) for r in test], drop_rule["threshold"])
+    per_record = []
+    for split, recs in (("train", train), ("test", test)):
+        for r in recs:
+            sr, sd = predict(r, rule, rule["height"]), predict(r, drop_rule, EARLY_HEIGHTS[0])
+            per_record.append(dict(seed=r["seed"], c_over_cmax=r["c_over_cmax"], split=split,
+                                   blocked=bool(r["blocked"]), rule_score=sr,
+                                   rule_predicts_blocked=bool(_predict([sr], rule["threshold"])[0]),
+                                   rate_drop_score=sd,
+                                   rate_drop_predicts_blocked=bool(_predict([sd], drop_rule["threshold"])[0])))
     p_never = np.zeros(len(test), bool)
     y = np.asarray(y_te, bool)
     res = _scores(p_rule, y)
@@ -849,7 +860,7 @@ def early_warning_test(records, min_each=MIN_SPLIT_RECORDS):
                 baseline_hit_rates={k: v["hit_rate"] for k, v in base.items()},
                 baseline_accuracy={k: v["accuracy"] for k, v in base.items()}, baselines=base,
                 flow_rate_drop_rule=drop_rule, against_baselines=vs, skill=bool(skill), verdict=verdict,
-                interval="Clopper-Pearson exact, 95 %")
+                interval="Clopper-Pearson exact, 95 %", records=per_record)
 
 
 def early_warning_records(cases, dry_time_s, dry_rate_kg_per_s):

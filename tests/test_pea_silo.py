@@ -580,6 +580,14 @@ def test_early_warning_test_finds_a_separating_rule_and_scores_it_held_out():
     assert 0.2 < ew["rule"]["threshold"] < 0.9
     assert ew["against_baselines"]["always_no_blockade"]["mcnemar_p"] == pytest.approx(2 / 64)
     assert ew["skill"] is (ew["against_baselines"]["flow_rate_drop"]["mcnemar_p"] < 0.05)
+    # the per-record output is the same test, record by record
+    held = [r for r in ew["records"] if r["split"] == "test"]
+    assert len(ew["records"]) == 24 and len(held) == 12 and {r["seed"] for r in held} == {4, 5, 6}
+    assert sum(r["rule_predicts_blocked"] and r["blocked"] for r in held) == ew["test_counts"]["hits"]
+    assert sum(r["rule_predicts_blocked"] and not r["blocked"] for r in held) == ew["test_counts"]["false_alarms"]
+    assert all(r["rule_predicts_blocked"] == (r["rule_score"] > ew["rule"]["threshold"]) for r in ew["records"])
+    drop = ew["baselines"]["flow_rate_drop"]
+    assert sum(r["rate_drop_predicts_blocked"] and r["blocked"] for r in held) == drop["hits"]
 
 
 def test_early_warning_without_information_shows_no_skill():
@@ -832,3 +840,24 @@ def test_figures_of_runs_that_all_arched_at_once(tmp_path):
     assert set(d) == {"c_over_cmax", "run", "kind", "blocked", "t_star", "h_over_h_bed"}
     assert all(v.shape == (0,) for v in d.values())
     assert (tmp_path / "pea_silo_height.png").stat().st_size > 0
+
+
+def test_early_warning_study_figure_is_drawn_from_its_csv(tmp_path):
+    rng = np.random.default_rng(5)
+    recs = [_record(seed, j % 2 == 0, (0.9 if j % 2 == 0 else 0.2) + 0.05 * rng.standard_normal(),
+                    rate_drop=rng.uniform(), no_outflow=(seed, j) == (5, 0))
+            for seed in range(1, 7) for j in range(4)]
+    ew = ps.early_warning_test(recs)
+    runs = [dict(c_over_cmax=0.07, seed=s, outcome=o, emptying_time_s=t, record_length_s=L)
+            for s, o, t, L in ((1, "blocked", None, 4.0), (2, "emptied", 6.2, 6.2), (3, "truncated", None, 40.0))]
+    runs.append(dict(c_over_cmax=0.0, seed=1, outcome="emptied", emptying_time_s=0.46, record_length_s=0.46))
+    paths = ps_figures.draw_study("early_warning", str(tmp_path), [], dict(early_warning=ew, runs=runs))
+    assert [os.path.basename(p) for p in paths] == ["pea_silo_early_warning_runs.csv",
+                                                    "pea_silo_early_warning_scores.csv", "pea_silo_early_warning.png"]
+    d = io.read_csv(paths[0])
+    assert list(d["seed"]) == [1, 2, 3] and list(d["blocked"]) == [1, 0, 0] and list(d["emptied"]) == [0, 1, 0]
+    e = io.read_csv(paths[1])
+    assert len(e["seed"]) == 24 and int(e["test"].sum()) == 12
+    assert np.isposinf(e["rule_score"][(e["seed"] == 5)]).sum() == 1        # nothing out in the window: +inf kept
+    assert os.path.getsize(paths[2]) > 0
+    assert ps_figures.draw_study("wet_box", str(tmp_path), [], {}) == []

@@ -11,6 +11,9 @@ the pure functions of :mod:`analysis.pea_silo`; paper points come from its ``PAP
   next to the paper's end points.
 * ``readings_heights``: the dry case under every reading of the paper's ambiguities
   (bed datum, gate): h(t)/h(0) as a camera sees it (free surface) and h ∝ M.
+* ``early_warning_study`` (the ``early_warning`` study, :func:`draw_study`): every wet
+  run's outcome and emptying time against c/c_max, and the scores of the fitted rule and
+  of the flow-rate-drop baseline with their thresholds, training and held-out seeds apart.
 
 The Fig. 3 analogue and the α, λ table show the level's own runs (no reading or box
 variant); the variants have their own figure and report rows.
@@ -242,3 +245,97 @@ def draw(fig_dir, runs, cases, summary):
     files += alpha_lambda_table(fig_dir, order)
     files += readings_heights(fig_dir, runs, cases)
     return files
+
+
+def early_warning_study(out_dir, data):
+    """The early-warning study (``data``: its summary, :func:`analysis.pea_silo.build_early_warning`):
+    CSV ``pea_silo_early_warning_runs.csv`` (every wet run: c/c_max, seed, blocked, emptied,
+    emptying time [s], record length [s]) and ``pea_silo_early_warning_scores.csv`` (every
+    scored record: c/c_max, seed, test 1 = held out, blocked, the rule's score and
+    prediction, the rate-drop score [1] and prediction; +inf = nothing out in the window,
+    NaN = the fit failed), then the PNG from the two CSVs.  Nothing is drawn for the
+    scores when the test was not run (too few records)."""
+    runs = [r for r in data.get("runs", []) if r["c_over_cmax"] > 0]
+    cols = dict(c_over_cmax=[], seed=[], blocked=[], emptied=[], emptying_time_s=[], record_length_s=[])
+    for r in runs:
+        for k, v in zip(cols, (r["c_over_cmax"], r["seed"], int(r["outcome"] == "blocked"),
+                               int(r["emptying_time_s"] is not None),
+                               np.nan if r["emptying_time_s"] is None else r["emptying_time_s"], r["record_length_s"])):
+            cols[k].append(v)
+    csv_runs = os.path.join(out_dir, "pea_silo_early_warning_runs.csv")
+    io.write_csv(csv_runs, cols, header_units=dict(emptying_time_s="s", record_length_s="s"))
+    ew = data["early_warning"]
+    recs = ew.get("records") or []
+    sc = dict(c_over_cmax=[], seed=[], test=[], blocked=[], rule_score=[], rule_predicts_blocked=[],
+              rate_drop_score=[], rate_drop_predicts_blocked=[])
+    for r in recs:
+        for k, v in zip(sc, (r["c_over_cmax"], r["seed"], int(r["split"] == "test"), int(r["blocked"]),
+                             np.nan if r["rule_score"] is None else r["rule_score"], int(r["rule_predicts_blocked"]),
+                             np.nan if r["rate_drop_score"] is None else r["rate_drop_score"],
+                             int(r["rate_drop_predicts_blocked"]))):
+            sc[k].append(v)
+    csv_scores = os.path.join(out_dir, "pea_silo_early_warning_scores.csv")
+    io.write_csv(csv_scores, sc)
+    d, e = io.read_csv(csv_runs), io.read_csv(csv_scores)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.9))
+    ax = axes[0]
+    jit = 0.0008 * (d["seed"] - 3.5) if len(d["seed"]) else d["seed"]
+    em = d["emptied"] > 0
+    ax.plot(d["c_over_cmax"][em] + jit[em], d["emptying_time_s"][em], "o", color="tab:blue", label="emptied: T")
+    bl = d["blocked"] > 0
+    ax.plot(d["c_over_cmax"][bl] + jit[bl], d["record_length_s"][bl], "x", color="tab:red",
+            label="blocked: end of record")
+    other = ~em & ~bl
+    if other.any():
+        ax.plot(d["c_over_cmax"][other] + jit[other], d["record_length_s"][other], "s", mfc="none", color="gray",
+                label="still flowing at the cap")
+    for c_rel, key in ps.PAPER_WET_CASES:
+        ax.axhline(ps.PAPER[key].value, color="k", ls=":", lw=0.8)
+        ax.text(ax.get_xlim()[0], ps.PAPER[key].value, f" paper T at {c_rel:g} c_max", fontsize=7, va="bottom")
+    ax.set_xlabel("c / c_max")
+    ax.set_ylabel("emptying time / record length [s]")
+    ax.set_title("outcome of every wet run", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    rule = ew.get("rule")
+    for ax, key, pred, title, th in (
+            (axes[1], "rule_score", "rule_predicts_blocked",
+             f"fitted rule: {rule['score']} of h ({rule['height']}), window {rule['window_fraction']:g} T_d"
+             if rule else "fitted rule (not tested)", rule["threshold"] if rule else None),
+            (axes[2], "rate_drop_score", "rate_drop_predicts_blocked",
+             f"baseline: flow-rate drop, window {ew['flow_rate_drop_rule']['window_fraction']:g} T_d"
+             if rule else "flow-rate drop (not tested)", ew["flow_rate_drop_rule"]["threshold"] if rule else None)):
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("c / c_max")
+        ax.set_ylabel("score (larger = nearer blockade)")
+        ax.grid(alpha=0.3)
+        if not len(e["seed"]):
+            ax.text(0.5, 0.5, ew.get("status", "not tested"), transform=ax.transAxes, ha="center", va="center",
+                    fontsize=7, wrap=True)
+            continue
+        y = e[key].copy()
+        finite = np.isfinite(y)
+        top = (np.nanmax(y[finite]) if finite.any() else 1.0) * 1.15 + 0.05
+        bottom = (np.nanmin(y[finite]) if finite.any() else 0.0) - 0.05
+        y[np.isposinf(y)] = top
+        y[np.isnan(y)] = bottom
+        x = e["c_over_cmax"] + 0.0008 * (e["seed"] - 3.5)
+        for test, marker, lab in ((0, "o", "training"), (1, "^", "held out")):
+            for blk, color, lab2 in ((1, "tab:red", "blocked"), (0, "tab:blue", "emptied")):
+                m = (e["test"] == test) & (e["blocked"] == blk)
+                ax.plot(x[m], y[m], marker, color=color, mfc=color if test else "none", label=f"{lab}, {lab2}")
+        if th is not None and np.isfinite(th):
+            ax.axhline(th, color="k", ls="--", lw=0.8, label="threshold")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    return [csv_runs, csv_scores, save_png(fig, os.path.join(out_dir, "pea_silo_early_warning.png"))]
+
+
+def draw_study(name, fig_dir, runs, data):
+    """The figures of a pea_silo study (the pipeline's hook): the early-warning study's
+    (:func:`early_warning_study`); the other studies have their rows in the report and
+    no figure of their own.  ``data`` None (the report's redraw of a stored study): nothing."""
+    if name == "early_warning" and data is not None:
+        return early_warning_study(fig_dir, data)
+    return []
