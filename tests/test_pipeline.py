@@ -173,3 +173,19 @@ def test_readme_shows_a_stored_reference_of_a_scenario_without_runs(tmp_path, mo
     text = report.readme_tables(str(empty), [scen])
     assert "Stored reference level" in text and "partial: 26 of the table's 42 rows run" in text
     assert "| bulk cohesion c [Pa] | 157 ± 41 Pa | no paper value |" in text
+
+
+def test_a_job_reads_its_row_from_the_table_as_planned(tmp_path):
+    # a table edited (rows reordered, one removed) while the driver runs must not change
+    # which row a job started later runs: the job reads a copy of the planned text
+    from silolib.tables import batch_row_from_env, table_row
+    from yade_scripts import driver
+    table = tmp_path / "pea_silo.mine.table"
+    table.write_text("cohesion_over_cmax seed level\n0.0 1 smoke\n0.1 2 smoke\n")
+    jobs = driver._jobs_of_table("pea_silo", str(table), str(tmp_path / "out"))
+    table.write_text("cohesion_over_cmax seed level\n0.25 3 smoke\n")
+    rows = [table_row(*batch_row_from_env(f"{driver.table_snapshot(j)}:{j.line}"))[0] for j in jobs]
+    assert [(r["cohesion_over_cmax"], r["seed"]) for r in rows] == [("0.0", "1"), ("0.1", "2")]
+    snaps = {driver.table_snapshot(j) for j in jobs}
+    assert len(snaps) == 1 and os.path.dirname(snaps.pop()) == str(tmp_path / "out" / "pea_silo" / "tables")
+    assert not any(p.name.startswith(".") for p in (tmp_path / "out" / "pea_silo" / "tables").iterdir())

@@ -27,6 +27,7 @@ submits the same rows as SLURM job arrays instead (:mod:`yade_scripts.slurm`), a
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import shutil
 import subprocess
@@ -56,6 +57,12 @@ class Job:
         self.status = "waiting"
         self.estimate_s, self.estimate_source = None, "not measured"
         self.threads = 1   # YADE threads of the job (--threads)
+        # the table as planned: the job reads its row from a copy of this text, so a table
+        # edited while the driver runs cannot change which row a later job runs
+        self.table_text = None
+        if table:
+            with open(table) as f:
+                self.table_text = f.read()
 
     @property
     def name(self):
@@ -198,13 +205,31 @@ def job_command(job):
             "--out", job.out]
 
 
+def table_snapshot(job) -> str | None:
+    """Path of the copy of the job's table as it was planned
+    (``OUT/<scenario>/tables/<name>.<sha1 of the text>.table``; written once, atomically;
+    the line numbers are those of the planned text).  None for a job without a table."""
+    if not job.table:
+        return None
+    digest = hashlib.sha1(job.table_text.encode()).hexdigest()[:12]
+    base = os.path.basename(job.table)
+    stem = base[:-len(".table")] if base.endswith(".table") else base
+    path = os.path.join(io.scenario_dir(job.out, job.scenario), "tables", f"{stem}.{digest}.table")
+    if not os.path.exists(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        with io.atomic_write(path) as tmp:
+            with open(tmp, "w") as f:
+                f.write(job.table_text)
+    return path
+
+
 def start_job(job, force):
     out = job.out
     os.makedirs(os.path.dirname(job.log), exist_ok=True)
     env = dict(os.environ, SILO_OUT=out, SILO_LEVEL=job.level, SILO_FORCE="1" if force else "0",
                OMP_NUM_THREADS=str(int(job.threads)))
     if job.table:
-        env["YADE_BATCH"] = f"{job.table}:{job.line}"
+        env["YADE_BATCH"] = f"{table_snapshot(job)}:{job.line}"
     else:
         env.pop("YADE_BATCH", None)
     logf = open(job.log, "w")

@@ -493,7 +493,13 @@ def submit(jobs, out_root: str, options: dict, dry_run: bool = False) -> int:
             if a.table:
                 table_copy = os.path.join(sub, "table")
                 with io.atomic_write(table_copy) as tmp:
-                    shutil.copyfile(a.table, tmp)
+                    # the table as the driver planned it (its jobs hold the text), not as it is now
+                    text = getattr(a.jobs[0], "table_text", None)
+                    if text is None:
+                        shutil.copyfile(a.table, tmp)
+                    else:
+                        with open(tmp, "w") as f:
+                            f.write(text)
             rows = [_row_record(j, out_root, i) for i, j in enumerate(a.jobs)]
             io.write_json(os.path.join(sub, "rows.json"), dict(scenario=a.scenario, kind=a.kind, rows=rows))
             script = _write_text(os.path.join(sub, "job.sh"), job_script(a, sub, table_copy, options), 0o755)
